@@ -26,25 +26,37 @@ coal's strengths, meshes and broad-phase trees over many objects, are not needed
 capsules and boxes whose distances have closed forms, and numpy keeps the dependency list as
 it is.
 
-Two forms, one rule: :func:`clearance_findings` for a whole program, :class:`ClearanceStepper`
-one row per control cycle; both call :func:`station_distances`, whose numbers depend only on
-the row (no reduction across rows), so they agree bit for bit on the same rows (tested).
+Two forms, one rule: :func:`clearance_findings` for a whole program calls the vectorised
+:func:`station_distances`; :class:`ClearanceStepper`, one row per control cycle, calls
+:class:`RowDistances`, the same bodies, broad phase and closed forms in plain floats (a numpy
+call costs microseconds however small its arrays; one row in numpy cost ~4 ms, in floats it is
+tens of microseconds). Both give min(true distance, horizon) of each pair, depending only on the
+row, so they agree to round-off (tested to 1e-9 mm on seeded random rows; on the rows tested
+they agree bit for bit, the formulas being written in the same order).
 """
 
 from __future__ import annotations
 
+import math
+from array import array
 from dataclasses import dataclass
 
 import numpy as np
 
 from limits.checks import Violation
-from limits.distances import box_box, level_box_box, segment_box, segment_segment, vertical_segment_box
+from limits.distances import (box_box, box_box_scalar, level_box_box, level_box_box_scalar, segment_box,
+                              segment_box_scalar, segment_segment, segment_segment_scalar, vertical_segment_box,
+                              vertical_segment_box_scalar)
 from limits.geometry import ArmGeometry, arm_segments_by_coordinate
 from limits.models import Links
-from limits.tolerances import CLEARANCE_EXACT_BAND_MM, LEVEL_PART_SINE
+from limits.tolerances import CLEARANCE_BOUND_SLACK_MM, CLEARANCE_EXACT_BAND_MM, LEVEL_PART_SINE
 
 #: Body pairs per block of the closed forms: their (8, block) temporaries stay in the CPU cache.
 _BLOCK = 4096
+_RAD_PER_DEG = math.pi / 180.0
+#: A TCP-TCP segment whose horizontal part (a sine) is under this is vertical: any horizontal
+#: direction is then across it.
+_VERTICAL_SINE = 1e-9
 
 
 @dataclass(frozen=True)
@@ -119,6 +131,10 @@ class ClearanceFinding:
     t_first: float
     peak_mm: float
     limit_mm: float
+
+    def violation(self) -> Violation:
+        """This finding as the checker's :class:`Violation` (kind "clearance")."""
+        return Violation(self.robot, None, "clearance", self.t_first, self.peak_mm, self.limit_mm, against=self.against)
 
     def as_dict(self) -> dict:
         return {"robot": self.robot, "joint": None, "kind": "clearance", "against": self.against,
@@ -260,7 +276,7 @@ def _part_frame(seg_a: np.ndarray, seg_b: np.ndarray, part: PartBox) -> _PartFra
     scale = 1.0 / np.where(length > 0.0, length, 1.0)
     ux, uy, uz = ux * scale, uy * scale, uz * scale
     flat = np.sqrt(ux * ux + uy * uy)  # |z x u|: across = z x u, horizontal
-    vertical = flat < 1e-9  # a segment straight up: any horizontal direction is across it
+    vertical = flat < _VERTICAL_SINE  # a segment straight up: any horizontal direction is across it
     inv = 1.0 / np.where(vertical, 1.0, flat)
     wx, wy = np.where(vertical, 0.0, -uy * inv), np.where(vertical, 1.0, ux * inv)
     axes = np.empty((len(length), 3, 3))
@@ -292,6 +308,227 @@ def _part_box(part: _PartFrame, ob: Obstacle, horizon: float) -> np.ndarray:
     return _exact_where(part.centre.shape[:1], candidates, exact_of, horizon)
 
 
+# --- the scalar form: one row, plain floats (the online loop) -----------------------------------
+#
+# A numpy call costs microseconds however small its arrays, and one row is a few dozen bodies, so
+# the online form is plain float arithmetic: the same bodies, broad phase and closed forms (the
+# scalar forms of limits.distances) as the vectorised one above. Bounds are flat 6-tuples
+# (lo x, y, z, hi x, y, z) in mm.
+
+def _bounds6(p: tuple, q: tuple) -> tuple:
+    """Axis-aligned bounds of the segment p-q (mm)."""
+    px, py, pz = p
+    qx, qy, qz = q
+    return (px if px < qx else qx, py if py < qy else qy, pz if pz < qz else qz,
+            px if px > qx else qx, py if py > qy else qy, pz if pz > qz else qz)
+
+
+def _gap_sq(b: tuple, o: tuple) -> float:
+    """Squared gap (mm^2) between two bounds: 0 where they overlap; never more than the squared
+    distance of any two bodies inside them (the broad phase's test, as :func:`_near`)."""
+    total = 0.0
+    for i in (0, 1, 2):
+        g = o[i] - b[i + 3]  # at most one of the two gaps is positive (lo <= hi)
+        if g > 0.0:
+            total += g * g
+        else:
+            g = b[i] - o[i + 3]
+            if g > 0.0:
+                total += g * g
+    return total
+
+
+class _ArmRow:
+    """One arm's capsules for one joint row in plain floats: the chain of
+    :func:`limits.geometry.arm_points_in_plane` placed by ``base2za``, with the formulas and
+    evaluation order of :func:`limits.geometry.arm_segments_by_coordinate` (mm, deg)."""
+
+    def __init__(self, placement: ArmPlacement):
+        links = placement.links
+        self.l1, self.l2, self.l3, self.l4, self.l5, self.l6 = (float(v) for v in (
+            links.l1, links.l2, links.l3, links.l4, links.l5, links.l6))
+        self.m = tuple(float(v) for v in placement.base2za[:3, :4].ravel())
+        self.radii = tuple(float(v) for v in placement.geometry.radii_mm)
+        self.r_max = max(self.radii)
+        # how far (mm) a body point can move per radian of JT1, JT2, JT3: JT1 turns every point
+        # about the column's axis, at most the arm's reach from it (a chord is under its arc);
+        # JT2 swings the elbow on l1 and carries the rest along; JT3 (from the horizontal, the
+        # parallelogram) swings the wrist on l2 and carries the wrist and flange along
+        self.mm_per_rad = (abs(self.l3) + self.l1 + self.l2 + self.l5, self.l1, self.l2)
+        # the column does not move: its segment and bounds are those of any row
+        foot, top = self._place(0.0, 0.0, 1.0, 0.0), self._place(0.0, self.l4, 1.0, 0.0)
+        self.column = (foot, top)
+        self.column_bounds = _bounds6(foot, top)
+
+    def _place(self, r: float, z: float, c1: float, s1: float) -> tuple:
+        """A point (r, z) of the arm plane at azimuth cos/sin (c1, s1), in ZA (mm)."""
+        m = self.m
+        x, y = r * c1, r * s1
+        return (m[0] * x + m[1] * y + m[2] * z + m[3], m[4] * x + m[5] * y + m[6] * z + m[7],
+                m[8] * x + m[9] * y + m[10] * z + m[11])
+
+    def bodies(self, jt1: float, jt2: float, jt3: float) -> tuple[list, list]:
+        """The bodies' (start, end) points in ZA and their bounds, in the order of
+        :data:`limits.geometry.BODIES`, for joints in deg."""
+        q1, q2, q3 = math.radians(jt1), math.radians(jt2), math.radians(jt3)
+        r3 = self.l3 + self.l1 * math.sin(q2)  # elbow: lower arm from the vertical
+        z3 = self.l4 + self.l1 * math.cos(q2)
+        r4 = r3 + self.l2 * math.cos(q3)  # wrist point: upper arm from the horizontal
+        z4 = z3 + self.l2 * math.sin(q3)
+        r5 = r4 + self.l5
+        c1, s1 = math.cos(q1), math.sin(q1)
+        place = self._place
+        shoulder, elbow, wrist = place(self.l3, self.l4, c1, s1), place(r3, z3, c1, s1), place(r4, z4, c1, s1)
+        flange, tcp = place(r5, z4, c1, s1), place(r5, z4 - self.l6, c1, s1)
+        segs = [self.column, (shoulder, elbow), (elbow, wrist), (wrist, flange), (flange, tcp)]
+        bounds = [self.column_bounds, _bounds6(shoulder, elbow), _bounds6(elbow, wrist), _bounds6(wrist, flange),
+                  _bounds6(flange, tcp)]
+        return segs, bounds
+
+
+def _whole6(bounds: list, grow: float) -> tuple:
+    """The bounds of a whole arm (its bodies' bounds), grown by ``grow`` (mm)."""
+    lx, ly, lz, hx, hy, hz = bounds[0]
+    for b in bounds[1:]:
+        if b[0] < lx:
+            lx = b[0]
+        if b[1] < ly:
+            ly = b[1]
+        if b[2] < lz:
+            lz = b[2]
+        if b[3] > hx:
+            hx = b[3]
+        if b[4] > hy:
+            hy = b[4]
+        if b[5] > hz:
+            hz = b[5]
+    return lx - grow, ly - grow, lz - grow, hx + grow, hy + grow, hz + grow
+
+
+class RowDistances:
+    """:func:`station_distances` one row at a time, in plain floats: ``rd(row)`` is the list of
+    the P distances (mm) of one joint row (8 values, deg), in the order of :attr:`Station.pairs`.
+
+    The same bodies, broad phase (each body against the other whole arm, each body against an
+    obstacle, the part's bounds) and closed forms, each value min(true distance, horizon): equal
+    to the vectorised routine to round-off (tested to 1e-9 mm; the trigonometry is libm's here).
+    """
+
+    def __init__(self, station: Station):
+        self.horizon = station.horizon_mm
+        self.arms = (_ArmRow(station.arm_a), _ArmRow(station.arm_b))
+        self.boxes = tuple((tuple(ob.min_mm.tolist()), tuple(ob.max_mm.tolist()),
+                            tuple(ob.min_mm.tolist() + ob.max_mm.tolist())) for ob in station.obstacles)
+        self.part = None if station.part is None else (station.part.width_mm / 2.0, station.part.height_mm / 2.0)
+        # the part lies within this distance (mm) of the TCP-TCP segment (its half cross-section's diagonal)
+        self.part_radius = 0.0 if self.part is None else math.hypot(*self.part)
+        self.tcps = None  # both TCPs in ZA at the last row whose part was measured (mm)
+        # the columns stand still: their distance to each obstacle is that of any row
+        self._column_box = tuple(tuple(self._body_box(arm, 0, arm.column, arm.column_bounds, box, self.horizon)
+                                       for box in self.boxes) for arm in self.arms)
+        # what each pair of Station.pairs measures: "arm-arm", or arm "A"/"B" or "part" against box n
+        self.kinds = (("arm-arm", None),) + tuple(
+            (kind, n) for n in range(len(self.boxes)) for kind in (("A", "B", "part") if self.part else ("A", "B")))
+
+    def __call__(self, row, skip: list[bool] | None = None) -> list[float | None]:
+        """The distances of ``row``; with ``skip`` (P flags) the flagged pairs are not measured
+        (None) and an arm whose pairs are all skipped is not placed."""
+        arm_a, arm_b = self.arms
+        need_a, need_b = (True, True) if skip is None else self._arms_needed(skip)
+        seg_a, bounds_a = arm_a.bodies(row[0], row[1], row[2]) if need_a else (None, None)
+        seg_b, bounds_b = arm_b.bodies(row[4], row[5], row[6]) if need_b else (None, None)
+        part = None
+        out = []
+        for p, (kind, n) in enumerate(self.kinds):
+            if skip is not None and skip[p]:
+                out.append(None)
+            elif kind == "arm-arm":
+                out.append(self._arm_arm(seg_a, bounds_a, seg_b, bounds_b))
+            elif kind == "part":
+                self.tcps = seg_a[4][1], seg_b[4][1]
+                part = part or self._part_frame(*self.tcps)
+                out.append(self._part_box(part, self.boxes[n]))
+            else:
+                arm, segs, bounds = (arm_a, seg_a, bounds_a) if kind == "A" else (arm_b, seg_b, bounds_b)
+                least = self._column_box[kind == "B"][n]
+                for k in range(1, 5):
+                    least = self._body_box(arm, k, segs[k], bounds[k], self.boxes[n], least)
+                out.append(least)
+        return out
+
+    def _arms_needed(self, skip: list[bool]) -> tuple[bool, bool]:
+        need_a = need_b = False
+        for (kind, _), skipped in zip(self.kinds, skip):
+            if not skipped:
+                need_a = need_a or kind != "B"
+                need_b = need_b or kind != "A"
+        return need_a, need_b
+
+    def _arm_arm(self, seg_a, bounds_a, seg_b, bounds_b) -> float:
+        horizon = self.horizon
+        arm_a, arm_b = self.arms
+        # a body pair can come near only where each body comes near the other whole arm
+        whole_a, whole_b = _whole6(bounds_a, arm_a.r_max), _whole6(bounds_b, arm_b.r_max)
+        near_a = [k for k in range(5) if _gap_sq(bounds_a[k], whole_b) < (horizon + arm_a.radii[k]) ** 2]
+        if not near_a:
+            return horizon
+        near_b = [k for k in range(5) if _gap_sq(bounds_b[k], whole_a) < (horizon + arm_b.radii[k]) ** 2]
+        least = horizon
+        for i in near_a:
+            pa, ra = seg_a[i], arm_a.radii[i]
+            for j in near_b:
+                radii = ra + arm_b.radii[j]
+                reach = least + radii  # bounds this far apart hold no nearer pair than the best so far
+                if _gap_sq(bounds_a[i], bounds_b[j]) < reach * reach:
+                    pb = seg_b[j]
+                    least = min(least, segment_segment_scalar(pa[0], pa[1], pb[0], pb[1]) - radii)
+        return least
+
+    @staticmethod
+    def _body_box(arm: _ArmRow, k: int, seg: tuple, bounds: tuple, box: tuple, least: float) -> float:
+        """min(``least``, body k's distance to the box) (mm), the closed form only where the
+        bounds come nearer than ``least`` plus the radius."""
+        radius = arm.radii[k]
+        reach = least + radius
+        if not _gap_sq(bounds, box[2]) < reach * reach:
+            return least
+        (x0, y0, z0), (x1, y1, z1) = seg
+        # the column and the flange are vertical: the cheap closed form, as the vectorised one
+        exact = vertical_segment_box_scalar(x0, y0, z0, z1, box[0], box[1]) if (x0 == x1 and y0 == y1) \
+            else segment_box_scalar(seg[0], seg[1], box[0], box[1])
+        return min(least, exact - radius)
+
+    def _part_frame(self, tcp_a: tuple, tcp_b: tuple) -> tuple:
+        """The part box between the TCPs as :func:`_part_frame` builds it: centre, axes, half (mm)."""
+        ux, uy, uz = tcp_b[0] - tcp_a[0], tcp_b[1] - tcp_a[1], tcp_b[2] - tcp_a[2]
+        length = math.sqrt(ux * ux + uy * uy + uz * uz)
+        scale = 1.0 / (length if length > 0.0 else 1.0)
+        ux, uy, uz = ux * scale, uy * scale, uz * scale
+        flat = math.sqrt(ux * ux + uy * uy)
+        if flat < _VERTICAL_SINE:
+            wx, wy = 0.0, 1.0
+        else:
+            inv = 1.0 / flat
+            wx, wy = -uy * inv, ux * inv
+        axes = ((ux, uy, uz), (wx, wy, 0.0), (-uz * wy, uz * wx, ux * wy - uy * wx))
+        centre = (0.5 * (tcp_a[0] + tcp_b[0]), 0.5 * (tcp_a[1] + tcp_b[1]), 0.5 * (tcp_a[2] + tcp_b[2]))
+        half = (length / 2.0, self.part[0], self.part[1])
+        reach = [abs(axes[0][i]) * half[0] + abs(axes[1][i]) * half[1] + abs(axes[2][i]) * half[2] for i in range(3)]
+        bounds = tuple(centre[i] - reach[i] for i in range(3)) + tuple(centre[i] + reach[i] for i in range(3))
+        return centre, axes, half, bounds
+
+    def _part_box(self, part: tuple, box: tuple) -> float:
+        centre, axes, half, bounds = part
+        horizon = self.horizon
+        if not _gap_sq(bounds, box[2]) < horizon * horizon:
+            return horizon
+        if abs(axes[0][2]) < LEVEL_PART_SINE:
+            exact = level_box_box_scalar(centre, axes[0][:2], half, box[0], box[1])
+        else:
+            exact = box_box_scalar(centre, axes, half, box[0], box[1])
+        return min(exact, horizon)
+
+
 def clearance_findings(station: Station, joints_deg: np.ndarray, sample_time: float) -> ClearanceResult:
     """Whole-program form: the distances of every row (N, 8) [deg] at period ``sample_time`` [s]."""
     distance = station_distances(station, joints_deg)
@@ -305,35 +542,128 @@ def clearance_findings(station: Station, joints_deg: np.ndarray, sample_time: fl
 
 
 class ClearanceStepper:
-    """Online form: :meth:`push` one row per control cycle; the first breach is known at its cycle."""
+    """Online form: :meth:`push` one row per control cycle; the first breach is known at its cycle.
 
-    def __init__(self, station: Station, sample_time: float):
+    Each push is one :class:`RowDistances` call (plain floats, no numpy). With ``keep_distances``
+    every pair is measured at every row and kept for :meth:`finish` (a plot). Without it (a
+    control loop, which may run for hours) only the findings are kept, and a pair is not measured
+    while it provably keeps the clearance: its last measured distance, less the most its bodies
+    can have moved since, stays at or above the clearance (how far they can have moved: each
+    arm's odometer, :meth:`_odometers`). The findings (first times, peaks) are the same either way:
+    a row skipped is never under the clearance, and the least distance of a pair that breaks it
+    is under the clearance, so never at a skipped row.
+    """
+
+    def __init__(self, station: Station, sample_time: float, keep_distances: bool = True):
         self.station = station
         self.dt = sample_time
         self.k = -1
-        self.rows: list[np.ndarray] = []
+        self._distances = RowDistances(station)
+        self._clearance = station.clearance_mm
+        self._pairs = station.pairs
+        self._rows = array("d") if keep_distances else None
         self._first: dict[int, float] = {}
-        self._least = np.full(len(station.pairs), np.inf)
-        self.new: list[tuple[str | None, str]] = []  # pairs first under the clearance at the last push
+        self._least = [math.inf] * len(self._pairs)
+        self.last: list[float | None] = []  # the distances of the last row pushed, mm (None: not measured)
+        self.new: tuple[tuple[str | None, str], ...] = ()  # pairs first under the clearance at the last push
+        # the lean form's state: how far each arm's bodies can have moved since the first row (mm),
+        # and per pair the odometer reading (A, B or their sum) up to which it keeps the clearance
+        self._previous = None
+        self._odometer_a = self._odometer_b = 0.0
+        # which odometer bounds each pair's motion: both arms', A's, B's; the part's, both (its TCPs)
+        self._movers = tuple({"arm-arm": 0, "A": 1, "B": 2, "part": 0}[kind] for kind, _ in self._distances.kinds)
+        self._until = [-math.inf] * len(self._pairs)
+        self._until_ab = self._until_a = self._until_b = -math.inf  # the least of them per odometer
+        self._unmeasured = [None] * len(self._pairs)
 
     def push(self, row) -> bool:
         """Check the next row (8 joint values, deg); True when every pair keeps the clearance at it."""
         self.k += 1
-        distance = station_distances(self.station, np.asarray(row, dtype=np.float64).reshape(1, 8))[0]
-        self.rows.append(distance)
-        np.minimum(self._least, distance, out=self._least)
-        under = np.flatnonzero(distance < self.station.clearance_mm)
-        self.new = [self.station.pairs[p] for p in under if p not in self._first]
-        for p in under:
-            self._first.setdefault(int(p), self.k * self.dt)
-        return under.size == 0
+        if self._rows is not None:
+            distance = self.last = self._distances(row)
+            self._rows.extend(distance)
+        else:
+            a, b = self._odometers(row)
+            if a < self._until_a and b < self._until_b and a + b < self._until_ab:
+                self.last, self.new = self._unmeasured, ()  # the common case of a loop: nothing near
+                return True
+            distance = self.last = self._measure_due(row, a, b)
+        least, clearance = self._least, self._clearance
+        ok = True
+        for p, d in enumerate(distance):
+            if d is None:
+                continue
+            if d < least[p]:
+                least[p] = d
+            if d < clearance:
+                ok = False
+        self.new = () if ok else self._note_breaches(distance)
+        return ok
+
+    def _odometers(self, row) -> tuple[float, float]:
+        """Each arm's odometer moved on to ``row``: plus the most any point of its bodies can have
+        moved since the last row (mm), the chain's lengths times each joint's turn, JT1..JT3 (a
+        capsule's distance to anything changes by no more than its segment's points move)."""
+        previous, self._previous = self._previous, tuple(row)
+        if previous is not None:
+            (a1, a2, a3), (b1, b2, b3) = self._distances.arms[0].mm_per_rad, self._distances.arms[1].mm_per_rad
+            self._odometer_a += (a1 * abs(row[0] - previous[0]) + a2 * abs(row[1] - previous[1])
+                                 + a3 * abs(row[2] - previous[2])) * _RAD_PER_DEG
+            self._odometer_b += (b1 * abs(row[4] - previous[4]) + b2 * abs(row[5] - previous[5])
+                                 + b3 * abs(row[6] - previous[6])) * _RAD_PER_DEG
+        return self._odometer_a, self._odometer_b
+
+    def _measure_due(self, row, a: float, b: float) -> list[float | None]:
+        """Measure the pairs whose odometer reached its bound, and set their new bounds."""
+        readings = (a + b, a, b)
+        until, movers, kinds = self._until, self._movers, self._distances.kinds
+        skip = [readings[m] < until[p] for p, m in enumerate(movers)]
+        distance = self._distances(row, skip)
+        margin = self._clearance + CLEARANCE_BOUND_SLACK_MM
+        least = [math.inf, math.inf, math.inf]
+        for p, d in enumerate(distance):
+            if d is not None:
+                if kinds[p][0] == "part":
+                    d = self._part_bound(kinds[p][1], d)
+                until[p] = readings[movers[p]] + (d - margin)  # distance less motion stays >= clearance
+            if until[p] < least[movers[p]]:
+                least[movers[p]] = until[p]
+        self._until_ab, self._until_a, self._until_b = least
+        return distance
+
+    def _part_bound(self, box: int, distance: float) -> float:
+        """A lower bound (mm) of the part's distance to a box that moves with the TCPs: the part
+        lies within ``part_radius`` of the TCP-TCP segment, whose points move no more than the
+        TCPs (bodies' points, on both odometers). Only worth its segment-box distance when the
+        part is beyond the horizon; nearer, -inf: measured again at the next row."""
+        rd = self._distances
+        if distance < rd.horizon:
+            return -math.inf
+        lo, hi, _ = rd.boxes[box]
+        return segment_box_scalar(*rd.tcps, lo, hi) - rd.part_radius
+
+    def _note_breaches(self, distance: list[float]) -> tuple:
+        new = []
+        for p, d in enumerate(distance):
+            if d is not None and d < self._clearance and p not in self._first:
+                self._first[p] = self.k * self.dt
+                new.append(self._pairs[p])
+        return tuple(new)
+
+    def new_findings(self) -> tuple[ClearanceFinding, ...]:
+        """The pairs first under the clearance at the last push, as findings at its time; the
+        peak is the distance at that row (the least so far)."""
+        index = {pair: p for p, pair in enumerate(self._pairs)}
+        return tuple(ClearanceFinding(*pair, self.k * self.dt, self.last[index[pair]], self._clearance)
+                     for pair in self.new)
 
     def finish(self) -> ClearanceResult:
-        """The findings and distances of every row pushed so far."""
-        pairs = self.station.pairs
-        findings = tuple(ClearanceFinding(*pairs[p], self._first[p], float(self._least[p]), self.station.clearance_mm)
+        """The findings, and the distances of every row pushed so far ((0, P) without ``keep_distances``)."""
+        pairs = self._pairs
+        findings = tuple(ClearanceFinding(*pairs[p], self._first[p], float(self._least[p]), self._clearance)
                          for p in sorted(self._first))
-        distance = np.array(self.rows).reshape(-1, len(pairs))
+        rows = self._rows if self._rows is not None else array("d")
+        distance = np.frombuffer(rows, dtype=np.float64).reshape(-1, len(pairs)).copy()
         return ClearanceResult(pairs, distance, findings, self.station.horizon_mm)
 
 
@@ -341,6 +671,4 @@ def clearance_violations(station: Station, joints_deg: np.ndarray, sample_time: 
     """Every pair of bodies closer than the station's clearance at some row of joints (N, 8)
     [deg]: kind "clearance", robot "A"/"B" (None: the part), ``against`` the other body, peak the
     least distance (mm), limit the clearance (mm)."""
-    found = clearance_findings(station, joints_deg, sample_time).findings
-    return [Violation(f.robot, None, "clearance", f.t_first, f.peak_mm, f.limit_mm, against=f.against)
-            for f in found]
+    return [f.violation() for f in clearance_findings(station, joints_deg, sample_time).findings]

@@ -27,6 +27,8 @@ touch or overlap (then it is not a penetration depth).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 #: Segment lengths (squared, mm^2) under which a segment is taken as a point, and squared-sine
@@ -205,3 +207,180 @@ def level_box_box(center, along, half, lo, hi) -> np.ndarray:
             least = np.minimum(least, gu * gu + gw * gw)
     dxy_sq = np.where(overlap, 0.0, least)
     return np.sqrt(dxy_sq + dz * dz)
+
+
+# --- the scalar forms: one pair of bodies, plain floats ------------------------------------------
+#
+# The online loop checks one row per control cycle; a numpy call costs a few microseconds however
+# small its arrays, so there each distance is plain float arithmetic on 3-tuples (mm). Every
+# function below is the vectorised one above written for one pair, with the same formulas in the
+# same evaluation order (tests/limits/test_distances_scalar.py checks them equal to 1e-9 mm).
+
+def _clip01(x: float) -> float:
+    return 0.0 if x < 0.0 else (1.0 if x > 1.0 else x)
+
+
+def _point_segment_sq(px, py, pz, ax, ay, az, dx, dy, dz, step_sq) -> float:
+    """Squared distance from a point to the segment a + u d, u in [0, 1] (mm^2)."""
+    rx, ry, rz = px - ax, py - ay, pz - az
+    u = _clip01((rx * dx + ry * dy + rz * dz) / (step_sq if step_sq > _TINY else 1.0))
+    ox, oy, oz = rx - u * dx, ry - u * dy, rz - u * dz
+    return ox * ox + oy * oy + oz * oz
+
+
+def segment_segment_scalar(p0: tuple, p1: tuple, q0: tuple, q1: tuple) -> float:
+    """:func:`segment_segment` for one pair: endpoints as (x, y, z) in mm; the distance in mm."""
+    p0x, p0y, p0z = p0
+    q0x, q0y, q0z = q0
+    d1x, d1y, d1z = p1[0] - p0x, p1[1] - p0y, p1[2] - p0z
+    d2x, d2y, d2z = q1[0] - q0x, q1[1] - q0y, q1[2] - q0z
+    rx, ry, rz = p0x - q0x, p0y - q0y, p0z - q0z
+    a = d1x * d1x + d1y * d1y + d1z * d1z
+    e = d2x * d2x + d2y * d2y + d2z * d2z
+    f = d2x * rx + d2y * ry + d2z * rz
+    c = d1x * rx + d1y * ry + d1z * rz
+    b = d1x * d2x + d1y * d2y + d1z * d2z
+    p_long = a > _TINY
+    a_safe, e_safe = a if p_long else 1.0, e if e > _TINY else 1.0
+    denom = a * e - b * b
+    s = _clip01((b * f - c * e) / (denom if denom > 0 else 1.0)) if denom > _TINY * a_safe * e_safe else 0.0
+    if not p_long:
+        s = 0.0
+    t = (b * s + f) / e_safe
+    if t < 0.0:
+        s = _clip01(-c / a_safe) if p_long else 0.0
+    elif t > 1.0:
+        s = _clip01((b - c) / a_safe) if p_long else 0.0
+    t = _clip01(t) if e > _TINY else 0.0
+    gx, gy, gz = rx + s * d1x - t * d2x, ry + s * d1y - t * d2y, rz + s * d1z - t * d2z
+    least = gx * gx + gy * gy + gz * gz
+    # the four endpoint-to-segment distances, as in the vectorised form (nearly parallel segments)
+    for px, py, pz, ax, ay, az, dx, dy, dz, sq in (
+            (p0x, p0y, p0z, q0x, q0y, q0z, d2x, d2y, d2z, e), (p1[0], p1[1], p1[2], q0x, q0y, q0z, d2x, d2y, d2z, e),
+            (q0x, q0y, q0z, p0x, p0y, p0z, d1x, d1y, d1z, a), (q1[0], q1[1], q1[2], p0x, p0y, p0z, d1x, d1y, d1z, a)):
+        least = min(least, _point_segment_sq(px, py, pz, ax, ay, az, dx, dy, dz, sq))
+    return math.sqrt(least)
+
+
+def segment_box_scalar(p0: tuple, p1: tuple, lo: tuple, hi: tuple) -> float:
+    """:func:`segment_box` for one segment p0-p1 and one axis-aligned box [lo, hi], (x, y, z) in mm."""
+    sx, sy, sz = p0
+    dx, dy, dz = p1[0] - sx, p1[1] - sy, p1[2] - sz
+    lx, ly, lz = lo
+    hx, hy, hz = hi
+    cand = [0.0, 1.0]
+    for s, d, low, high in ((sx, dx, lx, hx), (sy, dy, ly, hy), (sz, dz, lz, hz)):
+        if d != 0.0:  # a coordinate that does not move has no kink
+            cand.append(_clip01((low - s) / d))
+            cand.append(_clip01((high - s) / d))
+    t_lo, g_lo, t_hi, g_hi = -1.0, -math.inf, 2.0, math.inf
+    for c in cand:
+        # g / 2 at the candidate, non-decreasing in t; each excess is max(x - hi, 0) + min(x - lo, 0)
+        x, y, z = c * dx + sx, c * dy + sy, c * dz + sz
+        g = (((x - hx if x > hx else 0.0) + (x - lx if x < lx else 0.0)) * dx
+             + ((y - hy if y > hy else 0.0) + (y - ly if y < ly else 0.0)) * dy
+             + ((z - hz if z > hz else 0.0) + (z - lz if z < lz else 0.0)) * dz)
+        if g <= 0.0:
+            if c > t_lo:
+                t_lo = c
+            if g > g_lo:
+                g_lo = g
+        if g >= 0.0:
+            if c < t_hi:
+                t_hi = c
+            if g < g_hi:
+                g_hi = g
+    span = g_hi - g_lo
+    t = t_lo - g_lo * (t_hi - t_lo) / span if (t_lo >= 0.0 and t_hi <= 1.0 and span > 0.0) else t_lo
+    if t_hi > 1.0:
+        t = 1.0  # slope under 0 everywhere: the end p1 is closest
+    if t_lo < 0.0:
+        t = 0.0  # slope over 0 everywhere: the start p0 is closest
+    x, y, z = sx + t * dx, sy + t * dy, sz + t * dz
+    ex = (x - hx if x > hx else 0.0) + (x - lx if x < lx else 0.0)
+    ey = (y - hy if y > hy else 0.0) + (y - ly if y < ly else 0.0)
+    ez = (z - hz if z > hz else 0.0) + (z - lz if z < lz else 0.0)
+    return math.sqrt(ex * ex + ey * ey + ez * ez)
+
+
+def vertical_segment_box_scalar(x: float, y: float, z0: float, z1: float, lo: tuple, hi: tuple) -> float:
+    """:func:`vertical_segment_box` for one vertical segment (x, y, z0)-(x, y, z1) and one box, mm."""
+    gx = max(max(lo[0] - x, x - hi[0]), 0.0)
+    gy = max(max(lo[1] - y, y - hi[1]), 0.0)
+    gz = max(max(lo[2] - max(z0, z1), min(z0, z1) - hi[2]), 0.0)
+    return math.sqrt(gx * gx + gy * gy + gz * gz)
+
+
+_CORNERS_SCALAR = tuple(tuple(float(v) for v in c) for c in _CORNERS)
+_EDGES_SCALAR = tuple((int(a), int(b)) for a, b in _EDGES)
+
+
+def _box_corners(center: tuple, axes: tuple, half: tuple) -> list[tuple]:
+    """The 8 corners (mm) of the box ``center + sum_k c_k half_k axes_k``, c_k = +-1."""
+    out = []
+    for c in _CORNERS_SCALAR:
+        s0, s1, s2 = c[0] * half[0], c[1] * half[1], c[2] * half[2]
+        out.append(tuple(center[i] + (((0 + s0 * axes[0][i]) + s1 * axes[1][i]) + s2 * axes[2][i]) for i in range(3)))
+    return out
+
+
+def _edges_to_box(corners: list[tuple], lo: tuple, hi: tuple) -> float:
+    """Least :func:`segment_box_scalar` over the box's 12 edges: nearest bounds first, and an edge
+    whose bounds are already as far as the best found is skipped (its distance cannot be less)."""
+    order = []
+    for a, b in _EDGES_SCALAR:
+        p, q = corners[a], corners[b]
+        gap = 0.0
+        for i in range(3):
+            g = max(lo[i] - max(p[i], q[i]), min(p[i], q[i]) - hi[i], 0.0)
+            gap += g * g
+        order.append((gap, a, b))
+    order.sort()
+    least = math.inf
+    for gap, a, b in order:
+        if gap >= least * least:
+            break
+        least = min(least, segment_box_scalar(corners[a], corners[b], lo, hi))
+    return least
+
+
+def box_box_scalar(center: tuple, axes: tuple, half: tuple, lo: tuple, hi: tuple) -> float:
+    """:func:`box_box` for one oriented box (center, rows of ``axes``, ``half``) and one
+    axis-aligned box [lo, hi]; every vector (x, y, z), mm."""
+    own = _edges_to_box(_box_corners(center, axes, half), lo, hi)
+    mid = tuple((lo[i] + hi[i]) / 2.0 for i in range(3))
+    size = tuple((hi[i] - lo[i]) / 2.0 for i in range(3))
+    local = []
+    for c in _CORNERS_SCALAR:
+        o = tuple(mid[i] + c[i] * size[i] - center[i] for i in range(3))
+        local.append(tuple(o[0] * axes[k][0] + o[1] * axes[k][1] + o[2] * axes[k][2] for k in range(3)))
+    return min(own, _edges_to_box(local, tuple(-h for h in half), half))
+
+
+def level_box_box_scalar(center: tuple, along: tuple, half: tuple, lo: tuple, hi: tuple) -> float:
+    """:func:`level_box_box` for one level oriented box and one axis-aligned box (mm; ``along``
+    the unit x, y of the box's first axis)."""
+    ux, uy = along
+    wx, wy = -uy, ux
+    hl, hw, hh = half
+    cx, cy, cz = center
+    dz = max(max(lo[2] - (cz + hh), (cz - hh) - hi[2]), 0.0)
+    ext_x, ext_y = hl * abs(ux) + hw * abs(wx), hl * abs(uy) + hw * abs(wy)
+    mx, my = (lo[0] + hi[0]) / 2.0 - cx, (lo[1] + hi[1]) / 2.0 - cy
+    sx, sy = (hi[0] - lo[0]) / 2.0, (hi[1] - lo[1]) / 2.0
+    if (abs(mx) <= ext_x + sx and abs(my) <= ext_y + sy
+            and abs(mx * ux + my * uy) <= hl + sx * abs(ux) + sy * abs(uy)
+            and abs(mx * wx + my * wy) <= hw + sx * abs(wx) + sy * abs(wy)):
+        return math.sqrt(0.0 + dz * dz)
+    least = math.inf
+    for a in (-1.0, 1.0):
+        for b in (-1.0, 1.0):
+            px, py = cx + a * hl * ux + b * hw * wx, cy + a * hl * uy + b * hw * wy
+            gx = max(max(lo[0] - px, px - hi[0]), 0.0)
+            gy = max(max(lo[1] - py, py - hi[1]), 0.0)
+            least = min(least, gx * gx + gy * gy)
+            qx, qy = mx + a * sx, my + b * sy
+            lu, lw = qx * ux + qy * uy, qx * wx + qy * wy
+            gu, gw = max(abs(lu) - hl, 0.0), max(abs(lw) - hw, 0.0)
+            least = min(least, gu * gu + gw * gw)
+    return math.sqrt(least + dz * dz)

@@ -37,6 +37,10 @@ CLEARANCE_EXACT_BAND_MM = 100.0
 #: A part whose TCP-TCP segment rises less than this (sine) is taken as level, a vertical prism
 #: (the fast exact distance): the error is under 1e-6 mm for a part up to 1 km long.
 LEVEL_PART_SINE = 1e-9
+#: The online clearance form skips a pair while a lower bound of its distance (the last measured
+#: one less how far the bodies can have moved since) keeps the clearance; the bound is lowered by
+#: this (mm): far over the distances' round-off (~1e-12 mm), far under any clearance.
+CLEARANCE_BOUND_SLACK_MM = 1e-6
 #: The pace cap (ds/dt, raw seconds per program second) where neither TCP moves along the path:
 #: rest bounds nothing, but s must advance and x = sdot^2 stay finite for the timing; at 1e4 a
 #: second of raw rest costs 0.1 ms, under any sample period, and x <= 1e8 keeps toppra's LPs sane.

@@ -4,7 +4,8 @@
 paper's generator (:mod:`planner.generator`), maps both TCPs into their base frames (eqs. 1-4,
 :mod:`planner.frames`), solves the ZD130S IK (eqs. 5-10, :mod:`limits.kinematics`) and checks the
 new joint row with the online forms of the one checker (:mod:`limits.checks`: joint limits,
-TCP-TCP distance, reach and singularity).
+TCP-TCP distance, reach and singularity; :mod:`limits.clearance`: the station's clearance, arm-arm,
+arm-obstacle and part-obstacle, reported at the cycle a pair first comes too close).
 
 With ``governor=True`` it also slows itself down (:mod:`planner.governor`), so a loop that uses
 it directly need not wait for an offline pass.
@@ -15,8 +16,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-
 from limits.checks import DistanceFinding, PairLimits, ReachFindings, StepChecker, Violation, sort_violations
+from limits.clearance import ClearanceStepper
 from limits.kinematics import ik_scalar_of
 from planner.cell import Cell
 from planner.generator import CoordinatedGenerator, motions_in_za
@@ -35,6 +36,7 @@ class Cycle:
     ok: bool  # every check held at this cycle
     done: bool
     override: float
+    clearance: tuple = ()  # Violations (kind "clearance") of the pairs first too close at this cycle
 
 
 class OnlineStepper:
@@ -58,8 +60,11 @@ class OnlineStepper:
         self._ik = (ik_scalar_of(self._links["A"]), ik_scalar_of(self._links["B"]))
         self.reach = ReachFindings()
         self.distance = DistanceFinding(cell.distance_tolerance)
+        # only the findings are kept: a loop may run for hours
+        self.clearance = ClearanceStepper(cell.station, cell.sample_time, keep_distances=False)
         self.first = self._solve()  # joints and poses at t = 0
         self.checker.push(self.first[2])
+        self.clearance.push(self.first[2])
 
     def _solve(self) -> tuple[tuple, tuple, tuple]:
         g = self.gen
@@ -96,7 +101,10 @@ class OnlineStepper:
         ok = self.checker.push(joints)
         dl = gen.dl
         ok = self.distance.note(gen.t, dl) and ok
-        return Cycle(gen.t, pose_a, pose_b, joints, dl, ok, gen.done, self.override)
+        if self.clearance.push(joints):
+            return Cycle(gen.t, pose_a, pose_b, joints, dl, ok, gen.done, self.override)
+        found = tuple(f.violation() for f in self.clearance.new_findings())
+        return Cycle(gen.t, pose_a, pose_b, joints, dl, False, gen.done, self.override, found)
 
     def _solve_quiet(self):
         """:meth:`_solve` without filing reach findings (a look-ahead, not a cycle)."""
@@ -108,4 +116,5 @@ class OnlineStepper:
 
     def violations(self) -> list[Violation]:
         """Close the checks (rest after the last row) and list every violation so far."""
-        return sort_violations(self.checker.finish() + self.reach.violations() + self.distance.violations())
+        clearance = [f.violation() for f in self.clearance.finish().findings]
+        return sort_violations(self.checker.finish() + self.reach.violations() + self.distance.violations() + clearance)

@@ -114,7 +114,6 @@ def _raw_online(cell: Cell, progress: Progress | None) -> RawRun:
     violations = stepper.violations()
     traj = Trajectory(cell.sample_time, np.frombuffer(rows_j).reshape(-1, 8).copy(),
                       np.frombuffer(rows_p).reshape(-1, 8).copy(), np.frombuffer(rows_d).copy())
-    violations += clearance_violations(cell.station, traj.joints, cell.sample_time)
     if not done:
         violations += _goal_violations(cell, traj)
     return RawRun(traj, sort_violations(violations), done)
