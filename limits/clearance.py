@@ -288,6 +288,18 @@ def _part_frame(seg_a: np.ndarray, seg_b: np.ndarray, part: PartBox) -> _PartFra
     return _PartFrame(0.5 * (tcp_a + tcp_b), axes, half)
 
 
+def part_corners(station: Station, joints_deg: np.ndarray) -> np.ndarray:
+    """The carried part's 8 corners at each joint row (N, 8) [deg]: (N, 8, 3) in mm in ZA, the box
+    the checker measures (for a picture of its footprint); ``station.part`` must not be None."""
+    q = np.asarray(joints_deg, dtype=np.float64)
+    seg_a = arm_segments_by_coordinate(station.arm_a.links, q[:, :4], station.arm_a.base2za)
+    seg_b = arm_segments_by_coordinate(station.arm_b.links, q[:, 4:], station.arm_b.base2za)
+    part = _part_frame(seg_a, seg_b, station.part)
+    signs = np.array([[i, j, k] for i in (-1.0, 1.0) for j in (-1.0, 1.0) for k in (-1.0, 1.0)])  # (8, 3)
+    # corner c = centre + sum_k sign_ck half_k axis_k
+    return part.centre[:, None, :] + np.einsum("ck,nk,nkd->ncd", signs, part.half, part.axes)
+
+
 def _part_box(part: _PartFrame, ob: Obstacle, horizon: float) -> np.ndarray:
     """The part - an obstacle: box distance per row (N,), clipped at the horizon."""
     reach = np.abs(part.axes[:, 0]) * part.half[:, 0:1] + np.abs(part.axes[:, 1]) * part.half[:, 1:2] \

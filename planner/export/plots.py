@@ -1,4 +1,5 @@
-"""Figures of a plan for a cell engineer: joints over time (paper Fig. 3) and TCP paths (Fig. 4).
+"""Figures of a plan for a cell engineer: joints over time (paper Fig. 3), TCP paths (Fig. 4) with
+the station's obstacles and the part's footprint, and the station clearance over time.
 
 :func:`figures` returns PNG bytes, it writes nothing (only :mod:`planner.export` writes files).
 matplotlib is imported inside the function, with the Agg backend, so that importing this module
@@ -12,9 +13,11 @@ each bucket's minimum and maximum so that a peak (a joint touching its limit) is
 from __future__ import annotations
 
 import io
+from dataclasses import dataclass
 
 import numpy as np
 
+from limits.clearance import ClearanceFinding, clearance_findings, part_corners
 from limits.models import SOURCE_CELL, SOURCE_NOMINAL
 from planner.cell import wrap_words
 from planner.frames import base2task
@@ -28,19 +31,31 @@ OBJECT_SEGMENTS = 7
 #: Fixed output geometry (inches, dots per inch), part of what makes the bytes repeatable.
 JOINTS_FIGSIZE = (12.0, 11.0)
 XY_FIGSIZE = (12.0, 8.5)
+CLEARANCE_FIGSIZE = (12.0, 6.5)
 DPI = 100
+#: Obstacles whose footprint lies further than this (mm) from the paths and bases are not drawn
+#: in xy.png (named in its footnote instead): one far fence would shrink the motion to a dot.
+OBSTACLE_VIEW_MARGIN_MM = 3000.0
+#: A flat minimum of a distance wobbles by round-off (~1e-12 mm): its mark goes to the first row
+#: within this (mm) of the least value, not to wherever the wobble is lowest.
+_FLAT_MINIMUM_MM = 1e-6
 
 _COLOR = {"A": "#1f5fa8", "B": "#c8541c"}
 _RAW_COLOR = {"A": "#7fa6d6", "B": "#e6a07d"}
 _LIMIT_COLOR = "#b00020"
+_OBSTACLE_COLOR = "#6b4f2a"
+_PART_COLOR = "#2e7d32"
+_PAIR_COLORS = ("#1b1b1b", "#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#17becf",
+                "#bcbd22", "#7f7f7f")
 _PNG_METADATA = {"Software": None}
 
 
 def figures(plan) -> dict[str, bytes]:
-    """``{"joints.png": ..., "xy.png": ...}``: PNG bytes of the two figures of ``plan``.
+    """``{"clearance.png": ..., "joints.png": ..., "xy.png": ...}``: PNG bytes of the figures of ``plan``.
 
     ``plan`` is a :class:`planner.types.Plan`; where ``plan.program`` is None only the raw
-    trajectory is drawn, with a no-go note. Joints in deg over t in s; TCPs in mm in task frame ZA.
+    trajectory is drawn, with a no-go note. Joints in deg over t in s; TCPs in mm in task frame ZA;
+    distances in mm over t in s.
     """
     import matplotlib
 
@@ -51,6 +66,7 @@ def figures(plan) -> dict[str, bytes]:
         return {
             "joints.png": _render(plt, _joints_figure(plt, plan)),
             "xy.png": _render(plt, _xy_figure(plt, plan)),
+            "clearance.png": _render(plt, _clearance_figure(plt, plan)),
         }
 
 
@@ -241,9 +257,12 @@ def _xy_figure(plt, plan):
         b = traj.tcp[:, 4:6] + b_in_a[:2]
         return a, b
 
-    shown = prog if prog is not None else raw
+    shown, which = shown_trajectory(plan)
     sa, sb = paths(shown)
     rows = object_rows(sa, sb)
+    if cell.part is not None:
+        _draw_part(ax, cell, shown, rows)
+    far = _draw_obstacles(ax, cell, np.concatenate([sa, sb, list(base_origins_in_za(cell).values())]))
     for k, i in enumerate(rows):
         ax.plot([sa[i, 0], sb[i, 0]], [sa[i, 1], sb[i, 1]], "-", color="#555555", lw=2.2,
                 alpha=0.55, solid_capstyle="round", zorder=1,
@@ -281,19 +300,197 @@ def _xy_figure(plt, plan):
     # Outside the axes: inside, "best" still lands on a path or the bases of some cell.
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), framealpha=0.85, borderaxespad=0.0)
     err = float(np.abs(shown.distance_change).max()) if shown.distance_change.size else 0.0
-    which = "final program" if prog is not None else "raw trajectory"
     foot = (f"TCP B drawn in ZA: B in ZB + b_in_a = ({b_in_a[0]:g}, {b_in_a[1]:g}, {b_in_a[2]:g}) mm; "
             "each base from its task frame (eqs. 1-4). Dashed raw paths lie under the final ones where "
             "they coincide. "
             f"Grey: the object at {len(rows)} points evenly along the {which}'s motion, with their times; "
             f"its TCP-TCP distance changes by at most {err:.2f} mm "
             f"(distance_tolerance {cell.distance_tolerance:g} mm).")
-    fig.text(0.01, 0.005, _wrap(foot, 190), fontsize=7.5, va="bottom", ha="left", color="#333333")
-    top = 0.92
-    note = _nogo_note(plan)
-    if note is not None:
-        fig.text(0.5, 0.945, _wrap(note, 120), ha="center", va="top", fontsize=9.5,
-                 color=_LIMIT_COLOR, fontweight="bold")
-        top = 0.87
-    fig.subplots_adjust(left=0.08, right=0.79, bottom=0.1, top=top)
+    if cell.part is not None:
+        foot += (f" Green: the part's footprint from above (its {cell.part.width_mm:g} x {cell.part.height_mm:g} mm "
+                 "box between the TCPs, as the clearance check measures it) at the same instants.")
+    if cell.obstacles:
+        foot += " Brown, hatched: the obstacles' XY footprints (axis-aligned boxes in ZA), with their z range."
+    if far:
+        foot += f" Not drawn, more than {OBSTACLE_VIEW_MARGIN_MM:g} mm from the motion: {', '.join(far)}."
+    fig.subplots_adjust(left=0.08, right=0.79, bottom=0.1, top=_foot_and_note(fig, plan, foot))
     return fig
+
+
+def _foot_and_note(fig, plan, foot: str) -> float:
+    """The footnote and, for a no-go, the note under the title of a one-axes figure; returns the
+    top of the axes that leaves room for them (figure fraction)."""
+    fig.text(0.01, 0.005, _wrap(foot, 190), fontsize=7.5, va="bottom", ha="left", color="#333333")
+    note = _nogo_note(plan)
+    if note is None:
+        return 0.92
+    fig.text(0.5, 0.945, _wrap(note, 120), ha="center", va="top", fontsize=9.5, color=_LIMIT_COLOR, fontweight="bold")
+    return 0.87
+
+
+def shown_trajectory(plan):
+    """The trajectory xy.png and clearance.png draw, and its name: the final program, or the raw
+    trajectory where there is none."""
+    if plan.program is not None:
+        return plan.program, "final program"
+    return plan.raw.trajectory, "raw trajectory"
+
+
+def part_footprints(cell, traj, rows: np.ndarray) -> list[np.ndarray]:
+    """The part's outline seen from above at each of ``rows`` of ``traj``: the convex hull (K, 2)
+    in mm in ZA of the 8 corners of the box the clearance check measures."""
+    corners = part_corners(cell.station, traj.joints[np.asarray(rows)])
+    return [convex_hull_xy(c[:, :2]) for c in corners]
+
+
+def convex_hull_xy(points: np.ndarray) -> np.ndarray:
+    """Convex hull (K, 2) of points (M, 2) in mm, counter-clockwise (Andrew's monotone chain);
+    points are taken to the micrometre first, so a box's top and bottom corners, equal in plan
+    but for round-off, are one point."""
+    pts = sorted({(float(x), float(y)) for x, y in np.round(points, 3)})
+    if len(pts) <= 2:
+        return np.array(pts)
+
+    def chain(seq):
+        out: list[tuple[float, float]] = []
+        for p in seq:
+            while len(out) >= 2 and ((out[-1][0] - out[-2][0]) * (p[1] - out[-2][1])
+                                     - (out[-1][1] - out[-2][1]) * (p[0] - out[-2][0])) <= 0.0:
+                out.pop()
+            out.append(p)
+        return out
+
+    lower, upper = chain(pts), chain(reversed(pts))
+    return np.array(lower[:-1] + upper[:-1])
+
+
+def _draw_part(ax, cell, traj, rows) -> None:
+    from matplotlib.patches import Polygon  # noqa: PLC0415 - matplotlib is loaded by figures()
+
+    for k, outline in enumerate(part_footprints(cell, traj, rows)):
+        ax.add_patch(Polygon(outline, closed=True, facecolor=_PART_COLOR, alpha=0.13, edgecolor=_PART_COLOR,
+                             lw=1.0, zorder=0.8, label="part footprint" if k == 0 else None))
+
+
+def _draw_obstacles(ax, cell, motion_xy: np.ndarray) -> list[str]:
+    """Draw the obstacles' XY footprints near the motion (mm, ZA); return the names of those too
+    far away to draw."""
+    from matplotlib.patches import Rectangle  # noqa: PLC0415 - matplotlib is loaded by figures()
+
+    lo, hi = motion_xy.min(axis=0) - OBSTACLE_VIEW_MARGIN_MM, motion_xy.max(axis=0) + OBSTACLE_VIEW_MARGIN_MM
+    far, drawn = [], 0
+    for ob in cell.obstacles:
+        if (ob.max_mm[:2] < lo).any() or (ob.min_mm[:2] > hi).any():
+            far.append(ob.name)
+            continue
+        (x0, y0, z0), (x1, y1, z1) = ob.min_mm, ob.max_mm
+        ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, facecolor=_OBSTACLE_COLOR, alpha=0.16, hatch="//",
+                               edgecolor=_OBSTACLE_COLOR, lw=1.2, zorder=0.5,
+                               label="obstacle (XY footprint)" if drawn == 0 else None))
+        # over the footprint's top edge: inside it the part and the paths often run
+        ax.annotate(f"{ob.name} (z {z0:g} .. {z1:g})", ((x0 + x1) / 2.0, y1), fontsize=8, color=_OBSTACLE_COLOR,
+                    ha="center", va="bottom", fontweight="bold", zorder=4, xytext=(0, 2), textcoords="offset points",
+                    bbox={"facecolor": "white", "alpha": 0.7, "lw": 0, "pad": 1.0})
+        drawn += 1
+    return far
+
+
+def pair_label(robot: str | None, against: str) -> str:
+    """A pair of :attr:`limits.clearance.Station.pairs` as a legend says it: "arm A - pallet"."""
+    first = "part" if robot is None else f"arm {robot}"
+    second = against.split(":", 1)[1] if against.startswith("obstacle:") else f"arm {against}"
+    return f"{first} - {second}"
+
+
+@dataclass(frozen=True)
+class ClearanceSeries:
+    """What clearance.png draws: the least distance of each pair over the shown trajectory.
+
+    ``t`` (N,) in s; ``distance_mm`` (N, P) in mm, column p for ``labels[p]`` (the pairs of
+    :attr:`limits.clearance.Station.pairs`), min(true distance, ``horizon_mm``) as the check
+    measures it; ``findings`` the pairs under ``clearance_mm``; ``which`` names the trajectory.
+    """
+
+    which: str
+    t: np.ndarray
+    labels: tuple[str, ...]
+    pairs: tuple[tuple[str | None, str], ...]
+    distance_mm: np.ndarray
+    clearance_mm: float
+    horizon_mm: float
+    findings: tuple[ClearanceFinding, ...]
+
+    def plotted(self, p: int) -> tuple[np.ndarray, np.ndarray]:
+        """The points drawn for pair ``p``: t (K,) s and distance (K,) mm, decimated keeping
+        each bucket's least and greatest distance (the least distance is always drawn)."""
+        keep = decimate(self.distance_mm[:, p])
+        return self.t[keep], self.distance_mm[keep, p]
+
+
+def clearance_series(plan) -> ClearanceSeries:
+    """The clearance check of the trajectory :func:`shown_trajectory` picks, as series to plot."""
+    traj, which = shown_trajectory(plan)
+    station = plan.cell.station
+    result = clearance_findings(station, traj.joints, traj.sample_time)
+    return ClearanceSeries(which, traj.t, tuple(pair_label(*pair) for pair in result.pairs), result.pairs,
+                           result.distance_mm, station.clearance_mm, result.horizon_mm, result.findings)
+
+
+def _clearance_figure(plt, plan):
+    cell = plan.cell
+    series = clearance_series(plan)
+    fig, ax = plt.subplots(figsize=CLEARANCE_FIGSIZE)
+    fig.suptitle(f"{cell.name}: least distance between bodies over time, {series.which} "
+                 f"({_durations_text(plan)})", fontsize=12, fontweight="bold", y=0.98)
+    _plot_pair_distances(ax, series)
+    found = _mark_clearance_findings(ax, series)
+    if found:  # in the column under the legend: over the plot it would hide the curves it explains
+        fig.text(0.775, 0.6, "CLEARANCE VIOLATED\n" + "\n".join(_wrap(line, 42) for line in found), fontsize=8,
+                 va="top", ha="left", color=_LIMIT_COLOR, linespacing=1.3)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("least distance [mm]")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), framealpha=0.85, borderaxespad=0.0)
+    sources = {cell.robots[n].geometry.source for n in "AB"}
+    foot = ("Each curve: the least distance between two bodies, the arms as capsules along their links, the part "
+            "and the obstacles as boxes (at or under 0: they touch or overlap). Measured exactly up to the "
+            f"clearance + {series.horizon_mm - series.clearance_mm:g} mm = {series.horizon_mm:g} mm; a pair "
+            "further apart is drawn at that line. Shaded: under the clearance; v: the first time under it, "
+            "x: the least distance. Capsule radii: " + "; ".join(sorted(sources)) + ".")
+    if cell.part is None and not cell.obstacles:
+        foot += " The cell has no [part] and no [[obstacles]]: only arm A - arm B is checked."
+    fig.subplots_adjust(left=0.08, right=0.76, bottom=0.16, top=_foot_and_note(fig, plan, foot))
+    return fig
+
+
+def _plot_pair_distances(ax, series: ClearanceSeries) -> None:
+    """One line per pair, the clearance line and the band under it shaded."""
+    least = series.distance_mm.min(axis=0) if series.distance_mm.size else np.full(len(series.labels), np.inf)
+    for p, label in enumerate(series.labels):
+        t, d = series.plotted(p)
+        said = f"least {least[p]:.1f} mm" if least[p] < series.horizon_mm else f"beyond {series.horizon_mm:g} mm"
+        ax.plot(t, d, "-", color=_PAIR_COLORS[p % len(_PAIR_COLORS)], lw=1.7 if p == 0 else 1.3, zorder=2,
+                label=f"{label} ({said})")
+    low = min(0.0, float(least.min())) if least.size else 0.0
+    span = series.horizon_mm - low
+    view_lo, view_hi = low - 0.06 * span, series.horizon_mm + 0.06 * span
+    ax.set_ylim(view_lo, view_hi)
+    ax.axhspan(view_lo, series.clearance_mm, color=_LIMIT_COLOR, alpha=0.08, lw=0)
+    ax.axhline(series.clearance_mm, color=_LIMIT_COLOR, lw=1.2, label=f"clearance {series.clearance_mm:g} mm")
+    ax.axhline(series.horizon_mm, color="#777777", lw=0.8, ls=":", label=f"exact up to {series.horizon_mm:g} mm")
+
+
+def _mark_clearance_findings(ax, series: ClearanceSeries) -> list[str]:
+    """Mark each violation where its pair first comes under the clearance and where it is least
+    (the start of a flat minimum); return one line of text per violation."""
+    lines = []
+    for f in series.findings:
+        p = series.pairs.index((f.robot, f.against))
+        color = _PAIR_COLORS[p % len(_PAIR_COLORS)]
+        d = series.distance_mm[:, p]
+        first = int(np.argmax(d < series.clearance_mm))
+        worst = int(np.argmax(d <= f.peak_mm + _FLAT_MINIMUM_MM))
+        ax.plot(series.t[first], d[first], "v", ms=9, color=color, mec="black", mew=0.6, zorder=4)
+        ax.plot(series.t[worst], d[worst], "X", ms=10, color=color, mec="black", mew=0.6, zorder=4)
+        lines.append(f"{series.labels[p]}: under {series.clearance_mm:g} mm from {f.t_first:.2f} s, "
+                     f"least {f.peak_mm:.1f} mm at {series.t[worst]:.2f} s")
+    return lines
