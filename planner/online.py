@@ -13,13 +13,13 @@ it directly need not wait for an offline pass.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 from limits.checks import DistanceFinding, PairLimits, ReachFindings, StepChecker, Violation, sort_violations
 from limits.clearance import ClearanceStepper
 from limits.kinematics import ik_scalar_of
 from planner.cell import Cell
+from planner.frames import task2base_scalar_of
 from planner.generator import CoordinatedGenerator, motions_in_za
 from planner.governor import OVERRIDE_RATE, choose_override
 
@@ -54,9 +54,7 @@ class OnlineStepper:
         self._links = {n: cell.robots[n].model.links for n in "AB"}
         self._offset = tuple(float(v) for v in cell.b_in_a)
         self._jt1 = {"A": 0.0, "B": 0.0}
-        # eqs. (1)-(4) of planner.frames.task2base_scalar with cos/sin of each frame folded once
-        self._task2base = tuple((fx, fy, fz, fg, math.cos(math.radians(fg)), math.sin(math.radians(fg)))
-                                for fx, fy, fz, fg in (self._frames["A"], self._frames["B"]))
+        self._task2base = (task2base_scalar_of(self._frames["A"]), task2base_scalar_of(self._frames["B"]))
         self._ik = (ik_scalar_of(self._links["A"]), ik_scalar_of(self._links["B"]))
         self.reach = ReachFindings()
         self.distance = DistanceFinding(cell.distance_tolerance)
@@ -73,19 +71,18 @@ class OnlineStepper:
         ax, ay, az, gamma_a = a[0], a[1], a[2], g.gamma_a
         bx, by, bz, gamma_b = b[0] - ox, b[1] - oy, b[2] - oz, g.gamma_b
         jt1 = self._jt1
-        (fx, fy, fz, fg, c, s), (gx, gy, gz, gg, d, t) = self._task2base
+        to_base_a, to_base_b = self._task2base
         ik_a, ik_b = self._ik
-        # task frame -> base frame, planner.frames.task2base_scalar (eqs. 1-4) inlined
-        xa, ya = fx + c * ax - s * ay, fy + s * ax + c * ay
-        xb, yb = gx + d * bx - t * by, gy + t * bx + d * by
-        a1, a2, a3, a4, status_a = ik_a(xa, ya, fz + az, fg + gamma_a, jt1["A"])
+        xa, ya, za, ga = to_base_a(ax, ay, az, gamma_a)  # task frame -> base frame, eqs. (1)-(4)
+        xb, yb, zb, gb = to_base_b(bx, by, bz, gamma_b)
+        a1, a2, a3, a4, status_a = ik_a(xa, ya, za, ga, jt1["A"])
         jt1["A"] = a1
         if status_a:
-            self._note_reach("A", status_a, (xa, ya, fz + az, fg + gamma_a))
-        b1, b2, b3, b4, status_b = ik_b(xb, yb, gz + bz, gg + gamma_b, jt1["B"])
+            self._note_reach("A", status_a, (xa, ya, za, ga))
+        b1, b2, b3, b4, status_b = ik_b(xb, yb, zb, gb, jt1["B"])
         jt1["B"] = b1
         if status_b:
-            self._note_reach("B", status_b, (xb, yb, gz + bz, gg + gamma_b))
+            self._note_reach("B", status_b, (xb, yb, zb, gb))
         return (ax, ay, az, gamma_a), (bx, by, bz, gamma_b), (a1, a2, a3, a4, b1, b2, b3, b4)
 
     def _note_reach(self, robot: str, status: int, base: tuple) -> None:
