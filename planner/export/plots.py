@@ -160,79 +160,102 @@ def object_rows(tcp_a_xy: np.ndarray, tcp_b_xy: np.ndarray, count: int = OBJECT_
 
 
 def _joints_figure(plt, plan):
-    cell = plan.cell
-    raw = plan.raw.trajectory
-    prog = plan.program
+    """Paper Fig. 3: each robot's four joints over time, raw and final, against their ranges."""
     fig, axes = plt.subplots(4, 2, figsize=JOINTS_FIGSIZE, sharex=True)
-    fig.suptitle(f"{cell.name}: joint coordinates over time ({_durations_text(plan)})",
+    fig.suptitle(f"{plan.cell.name}: joint coordinates over time ({_durations_text(plan)})",
                  fontsize=12, fontweight="bold", y=0.985)
-    note = _nogo_note(plan)
-    nominal_used = cell_used = False
+    sources: set = set()
     for col, name in enumerate("AB"):
-        limits = cell.robots[name].limits
-        src = _source_word(limits.sources.get("position_min", SOURCE_NOMINAL))
-        src_hi = _source_word(limits.sources.get("position_max", SOURCE_NOMINAL))
         for row in range(4):
-            ax = axes[row, col]
-            j = 4 * col + row
-            lo, hi = float(limits.position_min[row]), float(limits.position_max[row])
-            raw_color = _RAW_COLOR[name] if prog is not None else _COLOR[name]
-            curves = [(raw, "raw (generator)", raw_color, "--", 1.1)]
-            if prog is not None:
-                curves.append((prog, "final program", _COLOR[name], "-", 1.5))
-            ymin, ymax = np.inf, -np.inf
-            margins = {}
-            for traj, label, color, style, width in curves:
-                y = traj.joints[:, j]
-                keep = decimate(y)
-                ax.plot(traj.t[keep], y[keep], style, color=color, lw=width, label=label)
-                ymin, ymax = min(ymin, float(y.min())), max(ymax, float(y.max()))
-                margins[label.split()[0]] = min(float(y.min()) - lo, hi - float(y.max()))
-            span = max(ymax - ymin, 1.0)
-            # Headroom above the motion for the range text.
-            view_lo, view_hi = ymin - 0.12 * span, ymax + 0.32 * span
-            # Show a limit when it is near the motion; far away, the margin text says it.
-            if lo > view_lo - 0.5 * span:
-                view_lo = min(view_lo, lo - 0.1 * span)
-            if hi < view_hi + 0.5 * span:
-                view_hi = max(view_hi, hi + 0.1 * span)
-            ax.set_ylim(view_lo, view_hi)
-            for bound, far in ((lo, view_lo - 10 * span), (hi, view_hi + 10 * span)):
-                if view_lo <= bound <= view_hi:
-                    ax.axhspan(min(bound, far), max(bound, far), color=_LIMIT_COLOR, alpha=0.12, lw=0)
-                    ax.axhline(bound, color=_LIMIT_COLOR, lw=1.0)
-            words = src if src == src_hi else f"min {src}, max {src_hi}"
-            used = (limits.sources.get("position_min"), limits.sources.get("position_max"))
-            nominal_used |= SOURCE_NOMINAL in used
-            cell_used |= SOURCE_CELL in used
-            said = {who: f"{'margin' if m >= 0 else 'OUTSIDE by'} {abs(m):.1f} deg" for who, m in margins.items()}
-            if prog is not None and said["raw"] == said["final"]:
-                del said["raw"]
-            status = ", ".join(f"{who} {text}" for who, text in reversed(said.items()))
-            ax.text(0.01, 0.97, f"range {lo:g} .. {hi:g} deg ({words}): {status}",
-                    transform=ax.transAxes, va="top", ha="left", fontsize=7.5,
-                    color=_LIMIT_COLOR if min(margins.values()) < 0 else "#333333",
-                    bbox={"facecolor": "white", "alpha": 0.8, "lw": 0, "pad": 1.5})
-            ax.set_ylabel(f"JT{row + 1} [deg]")
-            if row == 0:
-                ax.set_title(f"robot {name} ({cell.robots[name].model.name})", fontweight="bold")
-            if row == 3:
-                ax.set_xlabel("t [s]")
-            if row == 0 and col == 0:
-                ax.plot([], [], color=_LIMIT_COLOR, lw=1.0, label="joint range limit (shaded: outside)")
-                # Above the plots, not over a curve: the motion starts at a corner of each plot.
-                fig.legend(*ax.get_legend_handles_labels(), loc="upper center", ncol=3,
-                           bbox_to_anchor=(0.5, 0.962), frameon=False)
+            sources |= _joint_panel(axes[row, col], plan, name, row)
+    ax = axes[0, 0]
+    ax.plot([], [], color=_LIMIT_COLOR, lw=1.0, label="joint range limit (shaded: outside)")
+    # Above the plots, not over a curve: the motion starts at a corner of each plot.
+    fig.legend(*ax.get_legend_handles_labels(), loc="upper center", ncol=3, bbox_to_anchor=(0.5, 0.962),
+               frameon=False)
+    _joints_foot(fig, plan, sources)
+    return fig
+
+
+def _joint_panel(ax, plan, name: str, row: int) -> set:
+    """One joint's panel (robot ``name``, JT``row + 1``): curves, the view zoomed on them with
+    the range limits, the range text and labels; returns the sources of the range used."""
+    limits = plan.cell.robots[name].limits
+    lo, hi = float(limits.position_min[row]), float(limits.position_max[row])
+    ymin, ymax, margins = _joint_curves(ax, plan, name, 4 * "AB".index(name) + row, lo, hi)
+    _zoom_on_motion(ax, ymin, ymax, lo, hi)
+    _range_text(ax, plan, limits, lo, hi, margins)
+    ax.set_ylabel(f"JT{row + 1} [deg]")
+    if row == 0:
+        ax.set_title(f"robot {name} ({plan.cell.robots[name].model.name})", fontweight="bold")
+    if row == 3:
+        ax.set_xlabel("t [s]")
+    return {limits.sources.get("position_min"), limits.sources.get("position_max")}
+
+
+def _joint_curves(ax, plan, name: str, column: int, lo: float, hi: float) -> tuple[float, float, dict]:
+    """Raw (dashed) and final (solid) curves of one joint column (deg over s); returns the
+    motion's least and greatest value and each curve's margin to the range [lo, hi] (deg)."""
+    prog = plan.program
+    raw_color = _RAW_COLOR[name] if prog is not None else _COLOR[name]
+    curves = [(plan.raw.trajectory, "raw (generator)", raw_color, "--", 1.1)]
+    if prog is not None:
+        curves.append((prog, "final program", _COLOR[name], "-", 1.5))
+    ymin, ymax = np.inf, -np.inf
+    margins = {}
+    for traj, label, color, style, width in curves:
+        y = traj.joints[:, column]
+        keep = decimate(y)
+        ax.plot(traj.t[keep], y[keep], style, color=color, lw=width, label=label)
+        ymin, ymax = min(ymin, float(y.min())), max(ymax, float(y.max()))
+        margins[label.split()[0]] = min(float(y.min()) - lo, hi - float(y.max()))
+    return ymin, ymax, margins
+
+
+def _zoom_on_motion(ax, ymin: float, ymax: float, lo: float, hi: float) -> None:
+    """Zoom the y axis on the motion, with headroom for the range text; show a range limit (and
+    shade beyond it) only when it is near the motion, as far away the margin text says it."""
+    span = max(ymax - ymin, 1.0)
+    view_lo, view_hi = ymin - 0.12 * span, ymax + 0.32 * span
+    if lo > view_lo - 0.5 * span:
+        view_lo = min(view_lo, lo - 0.1 * span)
+    if hi < view_hi + 0.5 * span:
+        view_hi = max(view_hi, hi + 0.1 * span)
+    ax.set_ylim(view_lo, view_hi)
+    for bound, far in ((lo, view_lo - 10 * span), (hi, view_hi + 10 * span)):
+        if view_lo <= bound <= view_hi:
+            ax.axhspan(min(bound, far), max(bound, far), color=_LIMIT_COLOR, alpha=0.12, lw=0)
+            ax.axhline(bound, color=_LIMIT_COLOR, lw=1.0)
+
+
+def _range_text(ax, plan, limits, lo: float, hi: float, margins: dict) -> None:
+    """The range, where it came from, and each curve's margin to it (red when outside)."""
+    src = _source_word(limits.sources.get("position_min", SOURCE_NOMINAL))
+    src_hi = _source_word(limits.sources.get("position_max", SOURCE_NOMINAL))
+    words = src if src == src_hi else f"min {src}, max {src_hi}"
+    said = {who: f"{'margin' if m >= 0 else 'OUTSIDE by'} {abs(m):.1f} deg" for who, m in margins.items()}
+    if plan.program is not None and said["raw"] == said["final"]:
+        del said["raw"]
+    status = ", ".join(f"{who} {text}" for who, text in reversed(said.items()))
+    ax.text(0.01, 0.97, f"range {lo:g} .. {hi:g} deg ({words}): {status}",
+            transform=ax.transAxes, va="top", ha="left", fontsize=7.5,
+            color=_LIMIT_COLOR if min(margins.values()) < 0 else "#333333",
+            bbox={"facecolor": "white", "alpha": 0.8, "lw": 0, "pad": 1.5})
+
+
+def _joints_foot(fig, plan, sources: set) -> None:
+    """The footnote (what the curves are, where the ranges came from), the no-go note, margins."""
     foot = ("Dashed: the generator's raw trajectory; solid: the final, limit-respecting program "
             "(where they coincide, the dashed line lies under the solid one). "
             "The y axis is zoomed on the motion; a limit outside the view is given as its margin.")
-    if nominal_used:
+    if SOURCE_NOMINAL in sources:
         foot += (" 'nominal': the robot model's default range; no public ZD130S datasheet was found, "
                  "check it against the arm's manual.")
-    if cell_used:
+    if SOURCE_CELL in sources:
         foot += " 'cell file': the range set in the cell file."
     fig.text(0.01, 0.005, _wrap(foot, 235), fontsize=7.5, va="bottom", ha="left", color="#333333")
     top = 0.915
+    note = _nogo_note(plan)
     if note is not None:
         fig.text(0.5, 0.955, _wrap(note, 150), ha="center", va="top", fontsize=9.5,
                  color=_LIMIT_COLOR, fontweight="bold")
@@ -240,7 +263,6 @@ def _joints_figure(plt, plan):
     # Fixed margins rather than tight_layout: a third of the drawing time, and the same layout
     # for every plan.
     fig.subplots_adjust(left=0.065, right=0.985, bottom=0.085, top=top - 0.02, hspace=0.12, wspace=0.16)
-    return fig
 
 
 def _xy_figure(plt, plan):
