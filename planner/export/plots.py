@@ -266,42 +266,64 @@ def _joints_foot(fig, plan, sources: set) -> None:
 
 
 def _xy_figure(plt, plan):
+    """Paper Fig. 4: both TCP paths in the XY plane of ZA, the object, the bases and the station."""
     cell = plan.cell
-    raw = plan.raw.trajectory
-    prog = plan.program
     fig, ax = plt.subplots(figsize=XY_FIGSIZE)
     fig.suptitle(f"{cell.name}: TCP paths in the XY plane of task frame ZA ({_durations_text(plan)})",
                  fontsize=12, fontweight="bold", y=0.98)
-    b_in_a = np.asarray(cell.b_in_a, dtype=np.float64)
-
-    def paths(traj):
-        a = traj.tcp[:, 0:2]
-        b = traj.tcp[:, 4:6] + b_in_a[:2]
-        return a, b
-
     shown, which = shown_trajectory(plan)
-    sa, sb = paths(shown)
+    sa, sb = _xy_paths_of(cell, shown)
     rows = object_rows(sa, sb)
     if cell.part is not None:
         _draw_part(ax, cell, shown, rows)
     far = _draw_obstacles(ax, cell, np.concatenate([sa, sb, list(base_origins_in_za(cell).values())]))
+    _draw_object_lines(ax, sa, sb, rows, shown.sample_time)
+    _draw_tcp_paths(ax, plan)
+    _draw_starts_goals_bases(ax, cell)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.margins(0.08)
+    ax.set_xlabel("x in ZA [mm]")
+    ax.set_ylabel("y in ZA [mm]")
+    # Outside the axes: inside, "best" still lands on a path or the bases of some cell.
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), framealpha=0.85, borderaxespad=0.0)
+    foot = _xy_foot(cell, shown, which, len(rows), far)
+    fig.subplots_adjust(left=0.08, right=0.79, bottom=0.1, top=_foot_and_note(fig, plan, foot))
+    return fig
+
+
+def _xy_paths_of(cell, traj) -> tuple[np.ndarray, np.ndarray]:
+    """TCP A and TCP B (N, 2) in mm in ZA (B in ZB + b_in_a)."""
+    return traj.tcp[:, 0:2], traj.tcp[:, 4:6] + np.asarray(cell.b_in_a, dtype=np.float64)[:2]
+
+
+def _draw_object_lines(ax, sa: np.ndarray, sb: np.ndarray, rows: np.ndarray, sample_time: float) -> None:
+    """The object, TCP A to TCP B, at ``rows``, each with its time."""
     for k, i in enumerate(rows):
         ax.plot([sa[i, 0], sb[i, 0]], [sa[i, 1], sb[i, 1]], "-", color="#555555", lw=2.2,
                 alpha=0.55, solid_capstyle="round", zorder=1,
                 label="object (TCP A to TCP B)" if k == 0 else None)
         mid = 0.5 * (sa[i] + sb[i])
-        ax.annotate(f"{i * shown.sample_time:.1f} s", mid, fontsize=7, color="#333333",
+        ax.annotate(f"{i * sample_time:.1f} s", mid, fontsize=7, color="#333333",
                     ha="center", va="bottom", xytext=(0, 3), textcoords="offset points")
+
+
+def _draw_tcp_paths(ax, plan) -> None:
+    """Both TCPs' paths, raw dashed and final solid."""
+    prog = plan.program
     for traj, label, style, width, palette in (
-        (raw, "raw", "--", 1.1, _RAW_COLOR if prog is not None else _COLOR),
+        (plan.raw.trajectory, "raw", "--", 1.1, _RAW_COLOR if prog is not None else _COLOR),
         (prog, "final", "-", 1.6, _COLOR),
     ):
         if traj is None:
             continue
-        for name, xy in zip("AB", paths(traj)):
+        for name, xy in zip("AB", _xy_paths_of(plan.cell, traj)):
             keep = np.unique(np.concatenate([decimate(xy[:, 0]), decimate(xy[:, 1])]))
             ax.plot(xy[keep, 0], xy[keep, 1], style, color=palette[name], lw=width, zorder=2,
                     label=f"TCP {name} {label}")
+
+
+def _draw_starts_goals_bases(ax, cell) -> None:
+    b_in_a = np.asarray(cell.b_in_a, dtype=np.float64)
     for name in "AB":
         r = cell.robots[name]
         offset = b_in_a if name == "B" else np.zeros(3)
@@ -315,17 +337,15 @@ def _xy_figure(plt, plan):
                 label=f"robot {name} base (JT1 axis)")
         ax.annotate(f"base {name}\n({origin[0]:.0f}, {origin[1]:.0f})", origin, fontsize=8,
                     color=_COLOR[name], ha="center", va="top", xytext=(0, -9), textcoords="offset points")
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.margins(0.08)
-    ax.set_xlabel("x in ZA [mm]")
-    ax.set_ylabel("y in ZA [mm]")
-    # Outside the axes: inside, "best" still lands on a path or the bases of some cell.
-    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), framealpha=0.85, borderaxespad=0.0)
+
+
+def _xy_foot(cell, shown, which: str, objects: int, far: list[str]) -> str:
+    b_in_a = np.asarray(cell.b_in_a, dtype=np.float64)
     err = float(np.abs(shown.distance_change).max()) if shown.distance_change.size else 0.0
     foot = (f"TCP B drawn in ZA: B in ZB + b_in_a = ({b_in_a[0]:g}, {b_in_a[1]:g}, {b_in_a[2]:g}) mm; "
             "each base from its task frame (eqs. 1-4). Dashed raw paths lie under the final ones where "
             "they coincide. "
-            f"Grey: the object at {len(rows)} points evenly along the {which}'s motion, with their times; "
+            f"Grey: the object at {objects} points evenly along the {which}'s motion, with their times; "
             f"its TCP-TCP distance changes by at most {err:.2f} mm "
             f"(distance_tolerance {cell.distance_tolerance:g} mm).")
     if cell.part is not None:
@@ -335,8 +355,7 @@ def _xy_figure(plt, plan):
         foot += " Brown, hatched: the obstacles' XY footprints (axis-aligned boxes in ZA), with their z range."
     if far:
         foot += f" Not drawn, more than {OBSTACLE_VIEW_MARGIN_MM:g} mm from the motion: {', '.join(far)}."
-    fig.subplots_adjust(left=0.08, right=0.79, bottom=0.1, top=_foot_and_note(fig, plan, foot))
-    return fig
+    return foot
 
 
 def _foot_and_note(fig, plan, foot: str) -> float:
