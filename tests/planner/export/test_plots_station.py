@@ -10,6 +10,8 @@ from __future__ import annotations
 import io
 import json
 import math
+import subprocess
+import sys
 from dataclasses import replace
 
 import numpy as np
@@ -21,7 +23,8 @@ from planner.export import plots
 from planner.export.folder import MARKER, plan_files, write_folder
 from planner.raw import generate_raw
 from planner.types import Plan
-from tests.station import CLEARANCE_MM, PALLET_TOP_MM, paper_station_cell
+from tests.helpers import ROOT
+from tests.station import CLEARANCE_MM, PALLET_TOP_MM, paper_station_cell, paper_station_text
 
 
 @pytest.fixture(scope="module")
@@ -149,7 +152,8 @@ def test_clearance_figure_marks_each_violation(station_plan, pyplot):
         pyplot.close(fig)
 
 
-def test_plan_writes_clearance_png_and_lists_it(station_plan, tmp_path):
+def test_plan_writes_clearance_png_and_lists_it(station_plan, pictures, tmp_path, monkeypatch):
+    monkeypatch.setattr(plots, "figures", lambda plan: pictures)  # drawn once, by the fixture
     files = plan_files(station_plan)
     assert {"clearance.png", "xy.png", "joints.png"} <= set(files)
     write_folder(tmp_path / "out", files)
@@ -157,3 +161,15 @@ def test_plan_writes_clearance_png_and_lists_it(station_plan, tmp_path):
     assert "clearance.png" in marker["files"]
     assert _opened((tmp_path / "out" / "clearance.png").read_bytes()).size == (1200, 650)
     assert math.isclose(plots.CLEARANCE_FIGSIZE[0] * plots.DPI, 1200)
+
+
+def test_check_of_a_station_cell_does_not_load_matplotlib(tmp_path):
+    # plots now import limits.clearance; check itself must still never import the plotting stack
+    cell = tmp_path / "station.toml"
+    cell.write_text(paper_station_text(), encoding="utf-8")
+    code = ("import contextlib, io, sys; import cli\n"
+            "with contextlib.redirect_stdout(io.StringIO()):\n"
+            f"    status = cli.main(['check', {str(cell)!r}, '--no-repair'])\n"
+            "print(status, 'matplotlib' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["1", "False"]  # a no-go (the pallet), and no matplotlib
