@@ -389,9 +389,13 @@ class _ArmRow:
         z4 = z3 + self.l2 * math.sin(q3)
         r5 = r4 + self.l5
         c1, s1 = math.cos(q1), math.sin(q1)
-        place = self._place
-        shoulder, elbow, wrist = place(self.l3, self.l4, c1, s1), place(r3, z3, c1, s1), place(r4, z4, c1, s1)
-        flange, tcp = place(r5, z4, c1, s1), place(r5, z4 - self.l6, c1, s1)
+        m0, m1, m2, m3, m4, m5, m6, m7, m8, m9, m10, m11 = self.m
+        # _place of each point, written out (a call a point was a tenth of the online form's time)
+        points = []
+        for r, z in ((self.l3, self.l4), (r3, z3), (r4, z4), (r5, z4), (r5, z4 - self.l6)):
+            x, y = r * c1, r * s1
+            points.append((m0 * x + m1 * y + m2 * z + m3, m4 * x + m5 * y + m6 * z + m7, m8 * x + m9 * y + m10 * z + m11))
+        shoulder, elbow, wrist, flange, tcp = points
         segs = [self.column, (shoulder, elbow), (elbow, wrist), (wrist, flange), (flange, tcp)]
         bounds = [self.column_bounds, _bounds6(shoulder, elbow), _bounds6(elbow, wrist), _bounds6(wrist, flange),
                   _bounds6(flange, tcp)]
