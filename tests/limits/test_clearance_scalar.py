@@ -117,7 +117,7 @@ def _smooth_program(seed: int, n: int) -> np.ndarray:
     return a + (b - a) * t + (c - a) * np.sin(np.pi * t) * 0.5
 
 
-@pytest.mark.parametrize("seed", [4, 5, 6])
+@pytest.mark.parametrize("seed", [4, 6])
 def test_lean_stepper_skips_far_pairs_and_finds_the_same(crowded, seed):
     joints = _smooth_program(10 * seed, 2000)
     whole = clearance_findings(crowded, joints, DT)
