@@ -31,6 +31,10 @@ REPLAN_REACH_MARGIN_MM = 5.0
 #: Re-planning accepts a sample this far beyond its margin band between knots (deg) before it
 #: adds that sample as a constraint point: far below the default 1 deg margin.
 REPLAN_BAND_SLACK_DEG = 1e-2
+#: The clearance re-plan aims this far beyond the clearance (mm), reduced to what the start and
+#: goal leave: the timed program's rows fall between the path's samples (at most
+#: MAX_PATH_STEP_MM apart), where a body may pass a little nearer than at either sample.
+REPLAN_CLEARANCE_MARGIN_MM = 2.0
 #: Station clearance distances are exact up to the clearance plus this (mm) and clipped there: the
 #: closed forms run only on bodies that near, and a plot still shows how close a pair came.
 CLEARANCE_EXACT_BAND_MM = 100.0

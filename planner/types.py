@@ -45,6 +45,7 @@ class RepairMethod(StrEnum):
     RIGID_LENGTH = "rigid-length"
     BRANCH = "branch"
     JOINT_RANGE = "joint-range"
+    CLEARANCE = "clearance"  # the path bent to keep the station's clearance (and the joint ranges)
 
 
 @dataclass(frozen=True)

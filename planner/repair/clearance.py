@@ -7,29 +7,62 @@ apart if and only if some plane separates them with that margin. With a normal n
 offset b as extra decision variables at each constrained sample::
 
     n . v - b - r >= c    for every vertex v of the moving body (a hull of points grown by r)
-    b - n . w     >= 0    for every corner w of the obstacle (an axis-aligned box)
+    b - n . w - r' >= 0   for every vertex w of the other body (grown by r'; a box: its corners, r' = 0)
     1 - n . n     >= 0
 
-Every constraint is polynomial in (n, b) and in the body's vertices, and the vertices are smooth
+Every constraint is polynomial in (n, b) and in the bodies' vertices, and the vertices are smooth
 functions of the TCPs: the part's eight corners (the box centred on the TCP-TCP segment, width
 horizontal across it, height the third axis, as :mod:`limits.clearance`; smooth while the
-segment is neither of zero length nor vertical) and a flange's two ends (the TCP and the point
-l6 above it). The condition is exact, not an approximation: the best such margin over (n, b) is
-the distance between the hull and the box (tests/planner/repair/test_clearance_replan.py solves for
-it and compares with the closed forms); the station model is docs/station-geometry.md.
+segment is neither of zero length nor vertical) and each arm body's two ends, the chain of
+:mod:`limits.geometry` written over the closed-form IK (smooth while the TCP keeps off the JT1
+axis and the arm is neither stretched nor folded, which the re-plan's reach constraints keep).
+The condition is exact, not an approximation: the best such margin over (n, b) is the distance
+between the hulls (tests/planner/repair/test_clearance_replan.py solves for it and compares with
+the closed forms); the station model is docs/station-geometry.md.
+
+Supported pairs: each moving arm body (lower arm, upper arm, wrist, flange) against each
+obstacle, the part against each obstacle, and every body of arm A against every body of arm B
+(the columns against each other excepted: they never move). A column against an obstacle does
+not move either: where it is too close, the start is too.
 
 casadi is imported by the caller (it is slow to import); these functions take its module.
 """
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
+
 import numpy as np
 
-from limits.clearance import Obstacle, PartBox
+from limits.clearance import Obstacle, PartBox, Station
+from limits.distances import segment_box, segment_segment
+from limits.geometry import arm_segments
+from limits.models import Links
+from limits.tolerances import REPLAN_CLEARANCE_MARGIN_MM
+from planner.report.reasons import body_name
+
+#: Each body's ends among the chain points of :func:`arm_points` (the order of limits.geometry.POINTS).
+BODY_ENDS = ((0, 1), (2, 3), (3, 4), (4, 5), (5, 6))
+
+
+class _NumpyOps:
+    """The few casadi functions :func:`part_vertices` uses, for 1-D numpy rows: so the guesses
+    and the body selection use the very corners the constraints do."""
+
+    norm_2 = staticmethod(np.linalg.norm)
+
+    @staticmethod
+    def horzcat(*values):
+        return np.array([float(v) for v in values])
+
+
+NUMPY_OPS = _NumpyOps()
 
 
 def part_vertices(ca, a_za, b_za, part: PartBox) -> list:
-    """The part's eight corners as casadi (1, 3) rows, from TCP rows a_za, b_za (1, 3) in ZA, mm."""
+    """The part's eight corners as casadi (1, 3) rows, from TCP rows a_za, b_za (1, 3) in ZA, mm
+    (``ca`` = :data:`NUMPY_OPS` and (3,) numpy rows: the same corners in numpy)."""
     along = b_za - a_za
     u = along / ca.norm_2(along)
     across = ca.horzcat(-u[1], u[0], 0.0)
@@ -52,14 +85,259 @@ def flange_vertices(ca, tcp_za, l6_mm: float) -> list:
     return [tcp_za, tcp_za + ca.horzcat(0.0, 0.0, l6_mm)]
 
 
+def box_corners(obstacle: Obstacle) -> list[np.ndarray]:
+    """An obstacle's eight corners (3,) in ZA, mm."""
+    lo, hi = obstacle.min_mm, obstacle.max_mm
+    return [np.array([x, y, z]) for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
+
+
+def separation_of_hulls(ca, vertices: list, radius_mm: float, others: list, other_radius_mm: float,
+                        normal, offset, clearance_mm) -> list:
+    """Constraint expressions, each >= 0, that hold iff the hull of ``vertices`` grown by
+    ``radius_mm`` keeps ``clearance_mm`` from the hull of ``others`` grown by ``other_radius_mm``
+    with the plane (normal (1, 3), offset): the first on its positive side, the other on its negative."""
+    out = [ca.dot(normal, v) - offset - radius_mm - clearance_mm for v in vertices]
+    out += [offset - ca.dot(normal, w if not isinstance(w, np.ndarray) else ca.DM(w).T) - other_radius_mm
+            for w in others]
+    out.append(1.0 - ca.dot(normal, normal))
+    return out
+
+
 def separation(ca, vertices: list, radius_mm: float, obstacle: Obstacle, normal, offset, clearance_mm) -> list:
     """Constraint expressions, each >= 0, that hold iff the hull of ``vertices`` grown by
     ``radius_mm`` keeps ``clearance_mm`` from ``obstacle`` with the plane (normal (1, 3), offset).
 
     ``clearance_mm`` may be a number or a casadi expression (a margin to maximise)."""
-    lo, hi = obstacle.min_mm, obstacle.max_mm
-    corners = [np.array([x, y, z]) for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
-    out = [ca.dot(normal, v) - offset - radius_mm - clearance_mm for v in vertices]
-    out += [offset - ca.dot(normal, ca.DM(w).T) for w in corners]
-    out.append(1.0 - ca.dot(normal, normal))
+    return separation_of_hulls(ca, vertices, radius_mm, box_corners(obstacle), 0.0, normal, offset, clearance_mm)
+
+
+def arm_points(ca, links: Links, joints_deg, base2za: np.ndarray) -> list:
+    """The chain's seven points (limits.geometry.POINTS) in ZA as casadi (P, 3) expressions, for
+    joints (P, 4) deg (casadi): the FK of limits.geometry.arm_points_in_plane, written in casadi."""
+    q1, q2, q3 = (joints_deg[:, j] * (math.pi / 180.0) for j in range(3))
+    r_elbow = links.l3 + links.l1 * ca.sin(q2)
+    z_elbow = links.l4 + links.l1 * ca.cos(q2)
+    r_wrist = r_elbow + links.l2 * ca.cos(q3)
+    z_wrist = z_elbow + links.l2 * ca.sin(q3)
+    r_flange = r_wrist + links.l5
+    plane = [(0.0, 0.0), (0.0, links.l4), (links.l3, links.l4), (r_elbow, z_elbow), (r_wrist, z_wrist),
+             (r_flange, z_wrist), (r_flange, z_wrist - links.l6)]
+    c1, s1 = ca.cos(q1), ca.sin(q1)
+    m = np.asarray(base2za, dtype=np.float64)
+    out = []
+    for r, z in plane:
+        x, y = r * c1, r * s1
+        out.append(ca.horzcat(*(m[i, 0] * x + m[i, 1] * y + m[i, 2] * z + m[i, 3] for i in range(3))))
     return out
+
+
+def body_ends(points: list, body: int, row: int) -> list:
+    """The two ends (1, 3) of body ``body`` (index into limits.geometry.BODIES) at constraint row ``row``."""
+    return [points[i][row, :] for i in BODY_ENDS[body]]
+
+
+def plane_guess(body: np.ndarray, radius_mm: float, other: np.ndarray, other_radius_mm: float,
+                box: Obstacle | None = None) -> tuple[np.ndarray, float]:
+    """A starting plane (normal (3,), offset) for :func:`separation_of_hulls`: the unit vector
+    from the other body's nearest point to this body's, by sampling the body (vertices (V, 3),
+    their edges for two vertices) against the other (a box, or vertices (W, 3)); the offset puts
+    the other body, grown, just on the plane's negative side."""
+    def samples(v: np.ndarray) -> np.ndarray:
+        if len(v) == 2:
+            return v[0] + np.linspace(0.0, 1.0, 11)[:, None] * (v[1] - v[0])
+        return np.vstack([v, v.mean(axis=0, keepdims=True)])
+
+    mine = samples(np.asarray(body, dtype=np.float64))
+    if box is not None:
+        near = np.clip(mine, box.min_mm, box.max_mm)
+        k = int(np.argmin(np.linalg.norm(mine - near, axis=1)))
+        gap = mine[k] - near[k]
+    else:
+        theirs = samples(np.asarray(other, dtype=np.float64))
+        diff = mine[:, None, :] - theirs[None, :, :]
+        i, j = np.unravel_index(int(np.argmin(np.linalg.norm(diff, axis=2))), diff.shape[:2])
+        gap = diff[i, j]
+    size = float(np.linalg.norm(gap))
+    normal = gap / size if size > 1e-9 else np.array([0.0, 0.0, 1.0])
+    offset = float(np.max(np.asarray(other, dtype=np.float64) @ normal)) + other_radius_mm
+    return normal, offset
+
+
+
+# --- which separations to state, and what the full-resolution path still lacks (numpy) ---
+
+
+@dataclass(frozen=True)
+class Gap:
+    """A pair of bodies under its target at a sample: column ``pair`` of Station.pairs, the
+    sample (the worst of a run of such samples) and the least distance there (mm)."""
+
+    pair: int
+    index: int
+    distance_mm: float
+
+
+@dataclass(frozen=True)
+class Separation:
+    """One separating plane to state: at sample ``row``, pair column ``pair``, between
+    ``body`` (("A" | "B", body index) or ("part", -1)) and ``other`` (("B", body index) or
+    ("obstacle", obstacle index)), with its starting normal (3,) and offset (mm)."""
+
+    row: int
+    pair: int
+    body: tuple[str, int]
+    other: tuple[str, int]
+    normal: np.ndarray
+    offset: float
+
+
+def pair_words(station: Station, pair: int) -> str:
+    """A pair of Station.pairs in words: "robot B and obstacle 'post'", "the part and ...", "robot A and robot B"."""
+    robot, against = station.pairs[pair]
+    return f"{body_name(robot)} and {body_name(against)}"
+
+
+def targets_mm(station: Station, end_distances: np.ndarray) -> np.ndarray:
+    """Per pair (P,) the distance the re-plan aims for (mm): the clearance plus
+    REPLAN_CLEARANCE_MARGIN_MM, reduced to what the start and goal (``end_distances`` (2, P))
+    leave, never under the clearance itself."""
+    c = station.clearance_mm
+    return np.clip(end_distances.min(axis=0), c, c + REPLAN_CLEARANCE_MARGIN_MM)
+
+
+def end_problem(station: Station, end_distances: np.ndarray) -> tuple[str, str]:
+    """("start" or "goal", which pair is under the clearance there and by how much); ("", "")
+    where both ends keep it: the ends are fixed, so no path can mend them."""
+    for row, where in ((0, "start"), (1, "goal")):
+        under = np.flatnonzero(end_distances[row] < station.clearance_mm)
+        if under.size:
+            p = int(under[np.argmin(end_distances[row, under])])
+            d = float(end_distances[row, p])
+            apart = "touch or overlap" if d <= 0.0 else f"are {d:.1f} mm apart"
+            return where, f"{pair_words(station, p)} {apart} there, under the clearance {station.clearance_mm:g} mm"
+    return "", ""
+
+
+def wall_across(station: Station, tcp_ends: dict[str, np.ndarray]) -> str:
+    """Why no path of a TCP at all can get from its start to its goal, where an obstacle proves it:
+    the obstacle covers, on two axes of ZA, everything the TCP can reach (the bounds of the arm's
+    reach about its base: l3 + l1 + l2 + l5 horizontally, l4 - l6 -+ (l1 + l2) vertically), and the
+    start and goal lie on opposite sides of it on the third. Every path of that TCP then passes
+    through the obstacle. ``tcp_ends``: per robot its start and goal TCP (2, 3) in ZA. "" where
+    no obstacle proves it (a path may still be impossible: the solver decides then)."""
+    for name, arm in (("A", station.arm_a), ("B", station.arm_b)):
+        links, m = arm.links, arm.base2za
+        reach = links.l3 + links.l1 + links.l2 + links.l5
+        base = m[:3, 3]
+        lo = base + np.array([-reach, -reach, links.l4 - links.l6 - links.l1 - links.l2])
+        hi = base + np.array([reach, reach, links.l4 - links.l6 + links.l1 + links.l2])
+        start, goal = tcp_ends[name]
+        for ob in station.obstacles:
+            for axis in range(3):
+                rest = [i for i in range(3) if i != axis]
+                covers = all(ob.min_mm[i] <= lo[i] and ob.max_mm[i] >= hi[i] for i in rest)
+                sides = sorted([start[axis], goal[axis]])
+                if covers and sides[0] < ob.min_mm[axis] and sides[1] > ob.max_mm[axis]:
+                    return (f"obstacle '{ob.name}' cuts across robot {name}'s whole reach ({'xyz'[rest[0]]} and "
+                            f"{'xyz'[rest[1]]} in ZA) between its start and its goal ({'xyz'[axis]} = "
+                            f"{start[axis]:.0f} and {goal[axis]:.0f} mm, the obstacle from {ob.min_mm[axis]:.0f} "
+                            f"to {ob.max_mm[axis]:.0f} mm): every path of its TCP passes through it")
+    return ""
+
+
+def gaps(station: Station, distances: np.ndarray, targets: np.ndarray) -> list[Gap]:
+    """The worst sample of each run of samples where a pair is under its target (``distances``
+    (N, P) mm, ``targets`` (P,) mm), in pair order then path order."""
+    out = []
+    for p in range(distances.shape[1]):
+        under = distances[:, p] < targets[p]
+        if not under.any():
+            continue
+        edges = np.flatnonzero(np.diff(np.r_[0, under.astype(np.int8), 0]))
+        for first, end in zip(edges[0::2], edges[1::2]):
+            k = first + int(np.argmin(distances[first:end, p]))
+            out.append(Gap(p, int(k), float(distances[k, p])))
+    return out
+
+
+def describe_gaps(station: Station, found: list[Gap], a_za: np.ndarray, b_za: np.ndarray) -> str:
+    """Where each gap is: the pair, its distance, its sample, how far along the path, the TCPs in ZA."""
+    n = a_za.shape[0]
+    parts = []
+    for g in found:
+        a, b = a_za[g.index], b_za[g.index]
+        parts.append(f"{pair_words(station, g.pair)} {g.distance_mm:.1f} mm apart at sample {g.index} of {n} "
+                     f"({100.0 * g.index / max(n - 1, 1):.0f}% along the path, TCP A at ({a[0]:.0f}, {a[1]:.0f}, "
+                     f"{a[2]:.0f}), TCP B at ({b[0]:.0f}, {b[1]:.0f}, {b[2]:.0f}) mm in ZA)")
+    return ", ".join(parts) if parts else "every pair keeps the clearance"
+
+
+def separations(station: Station, rows: list[int], joints: np.ndarray, a_za: np.ndarray, b_za: np.ndarray,
+                distances: np.ndarray) -> list[Separation]:
+    """The planes to state at samples ``rows`` of a path (joints (N, 8) deg, TCPs (N, 3) in ZA,
+    its pair distances (N, P) mm): every supported body pair nearer than the station's horizon
+    there, each with a starting plane from the path's own geometry."""
+    if not rows:
+        return []
+    horizon = station.horizon_mm
+    r = np.asarray(rows)
+    column = {pair: p for p, pair in enumerate(station.pairs)}
+    seg = {"A": arm_segments(station.arm_a.links, joints[r, :4], station.arm_a.base2za),
+           "B": arm_segments(station.arm_b.links, joints[r, 4:], station.arm_b.base2za)}  # (R, K, 2, 3)
+    radii = {"A": station.arm_a.geometry.radii_mm, "B": station.arm_b.geometry.radii_mm}
+    out = []
+    sa, sb = seg["A"][:, :, None], seg["B"][:, None, :]  # (R, K, 1, 2, 3), (R, 1, K, 2, 3)
+    arm_arm = segment_segment(sa[..., 0, :], sa[..., 1, :], sb[..., 0, :], sb[..., 1, :]) \
+        - radii["A"][None, :, None] - radii["B"][None, None, :]
+    arm_arm[:, 0, 0] = np.inf  # the columns never move
+    for ri, i, j in np.argwhere(arm_arm < horizon):
+        normal, offset = plane_guess(seg["A"][ri, i], radii["A"][i], seg["B"][ri, j], radii["B"][j])
+        out.append(Separation(rows[ri], column[("A", "B")], ("A", int(i)), ("B", int(j)), normal, offset))
+    for o, ob in enumerate(station.obstacles):
+        corners = np.array(box_corners(ob))
+        for name in "AB":
+            moving = seg[name][:, 1:]  # the column never moves
+            d = segment_box(moving[..., 0, :], moving[..., 1, :], ob.min_mm, ob.max_mm) - radii[name][1:]
+            for ri, k in np.argwhere(d < horizon):
+                normal, offset = plane_guess(moving[ri, k], radii[name][k + 1], corners, 0.0, box=ob)
+                out.append(Separation(rows[ri], column[(name, f"obstacle:{ob.name}")], (name, int(k) + 1),
+                                      ("obstacle", o), normal, offset))
+        if station.part is not None:
+            p = column[(None, f"obstacle:{ob.name}")]
+            for ri in np.flatnonzero(distances[r, p] < horizon):
+                row = rows[ri]
+                body = np.array(part_vertices(NUMPY_OPS, a_za[row], b_za[row], station.part))
+                normal, offset = plane_guess(body, 0.0, corners, 0.0, box=ob)
+                out.append(Separation(row, p, ("part", -1), ("obstacle", o), normal, offset))
+    return out
+
+
+def state_separations(ca, opti, station: Station, found: list[Separation], position: dict[int, int],
+                      joints: dict[str, object], tcp_za: dict[str, object], targets: np.ndarray) -> None:
+    """Add each plane of ``found`` to ``opti``: its normal and offset as variables, started at
+    its guess, the body pair kept ``targets[pair]`` apart. ``position`` maps a sample to its row
+    in the symbolic arrays; ``joints`` per robot (P, 4) deg and ``tcp_za`` per robot (P, 3) mm,
+    casadi expressions of the decision variables."""
+    if not found:
+        return
+    placement = {"A": station.arm_a, "B": station.arm_b}
+    points = {name: arm_points(ca, placement[name].links, joints[name], placement[name].base2za) for name in "AB"}
+    radii = {name: placement[name].geometry.radii_mm for name in "AB"}
+    for sep in found:
+        row = position[sep.row]
+        kind, index = sep.body
+        if kind == "part":
+            vertices, radius = part_vertices(ca, tcp_za["A"][row, :], tcp_za["B"][row, :], station.part), 0.0
+        else:
+            vertices, radius = body_ends(points[kind], index, row), float(radii[kind][index])
+        other_kind, other_index = sep.other
+        if other_kind == "obstacle":
+            others, other_radius = box_corners(station.obstacles[other_index]), 0.0
+        else:
+            others, other_radius = body_ends(points[other_kind], other_index, row), float(radii[other_kind][other_index])
+        normal, offset = opti.variable(1, 3), opti.variable()
+        opti.set_initial(normal, sep.normal.reshape(1, 3))
+        opti.set_initial(offset, sep.offset)
+        for g in separation_of_hulls(ca, vertices, radius, others, other_radius, normal, offset,
+                                     float(targets[sep.pair])):
+            opti.subject_to(g >= 0)

@@ -1,4 +1,4 @@
-"""Joint-range path repair: bend the pair's task path as little as possible to stay in range.
+"""Path repair: bend the pair's task path as little as possible to stay in range (and clear).
 
 The casadi/ipopt adapter of the repair stage (:mod:`planner.repair.run`, step 3). It takes a task
 path (both TCPs in task frame ZA, both gammas) whose IK leaves a joint's range (or the reach)
@@ -36,6 +36,16 @@ taken to second order (``sin^2(x / 2) ~ x^2 / 4``), so the objective is a fixed 
 the knot corrections (Gram matrices of the basis over all samples), plus a small penalty on the
 corrections' second differences across knots.
 
+Clearance (:func:`replan_clearance`, the repair's ``clearance`` method): the same problem, and at
+the constraint points where a pair of the station's bodies comes within its horizon (clearance +
+CLEARANCE_EXACT_BAND_MM), a separating plane per body pair (:mod:`planner.repair.clearance`: each
+moving arm body and the part against each obstacle, every body of A against every body of B),
+aiming at the clearance plus REPLAN_CLEARANCE_MARGIN_MM. After each solve the full-resolution path
+is measured with the closed forms of :mod:`limits.clearance`; the worst sample of each run under
+the target becomes a constraint point. A pair under the clearance at the start or goal, or an
+obstacle that cuts across a TCP's whole reach between its start and goal, makes the problem
+infeasible before any solve.
+
 A joint's margin is at most a quarter of its range, and it is reduced, side by side, to what the start and goal leave: a start 0.3 deg
 from JT2's lower limit makes JT2's lower margin 0.3 deg, so the ends themselves never conflict
 with the constraints. A start or goal outside the range, out of reach or singular makes the
@@ -50,12 +60,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from limits.clearance import station_distances
 from limits.kinematics import IKStatus
 from limits.tolerances import REPLAN_BAND_SLACK_DEG as BAND_SLACK_DEG
 from limits.tolerances import REPLAN_REACH_MARGIN_MM as REACH_MARGIN_MM
 from limits.tolerances import SINGULAR_RADIUS_MM
 from planner.cell import Cell
 from planner.pair import joints_of_path
+from planner.repair import clearance as sep
 from planner.repair.branches import TURN_COLUMNS, apply_turns, pair_turns
 from planner.types import Status
 
@@ -120,6 +132,21 @@ def replan_ranges(cell: Cell, a_in_za, b_in_za, gamma, *, margin_deg: float = 1.
     Returns a :class:`Replanned`; infeasibility is its status, never an exception. Bad
     arguments raise ``ValueError``.
     """
+    return _replan(cell, a_in_za, b_in_za, gamma, margin_deg, knots, None)
+
+
+def replan_clearance(cell: Cell, a_in_za, b_in_za, gamma, *, margin_deg: float = 1.0,
+                     knots: int = 40) -> Replanned:
+    """:func:`replan_ranges` that also keeps the station's clearance (``cell.station``) at every
+    sample: each moving arm body and the part from each obstacle, and arm A from arm B, by
+    separating planes (:mod:`planner.repair.clearance`), aiming at the clearance plus
+    REPLAN_CLEARANCE_MARGIN_MM. "ok" only where the full-resolution path keeps the clearance at
+    every sample (closed forms of :mod:`limits.clearance`) and every joint in its range.
+    """
+    return _replan(cell, a_in_za, b_in_za, gamma, margin_deg, knots, cell.station)
+
+
+def _replan(cell: Cell, a_in_za, b_in_za, gamma, margin_deg: float, knots: int, station) -> Replanned:
     a_in, b_in, g_in = _check_arrays(a_in_za, b_in_za, gamma)
     if not (math.isfinite(margin_deg) and margin_deg >= 0.0):
         raise ValueError(f"margin_deg must be a finite number >= 0 deg, got {margin_deg!r}")
@@ -135,6 +162,17 @@ def replan_ranges(cell: Cell, a_in_za, b_in_za, gamma, *, margin_deg: float = 1.
     if problem:
         return _unchanged(a_in, b_in, g_in, Status.INFEASIBLE,
                           f"at the {where} itself, not between: {problem}; no path can start or end there")
+    targets = None
+    if station is not None:
+        ends = station_distances(station, ref_joints[[0, -1]])
+        where, problem = sep.end_problem(station, ends)
+        if problem:
+            return _unchanged(a_in, b_in, g_in, Status.INFEASIBLE,
+                              f"at the {where} itself, not between: {problem}; no path can start or end there")
+        wall = sep.wall_across(station, {"A": a_in[[0, -1]], "B": b_in[[0, -1]]})
+        if wall:
+            return _unchanged(a_in, b_in, g_in, Status.INFEASIBLE, wall)
+        targets = sep.targets_mm(station, ends)
     bands = {name: _band(cell, name, ref_joints[[0, -1], 4 * i: 4 * i + 4], margin_deg) for i, name in enumerate(ROBOTS)}
 
     n = a_in.shape[0]
@@ -145,10 +183,9 @@ def replan_ranges(cell: Cell, a_in_za, b_in_za, gamma, *, margin_deg: float = 1.
     basis[[0, -1]] = 0.0  # exactly zero at the ends, not only to round-off
 
     zero = np.zeros((basis.shape[1], 4))
-    a0, b0, g0 = geo.path(basis, zero)
-    leaks = _leaks(cell, a0, b0, g0, turns, bands)
-    if not leaks:  # already inside: only the object's length is made exact
-        return _ok(a_in, b_in, a0, b0, g0, cell, turns, started, 0, 0, "no correction needed")
+    path = _Candidate.of(cell, geo.path(basis, zero), turns, bands, station, targets)
+    if path.fine:  # already inside and clear: only the object's length is made exact
+        return _ok(a_in, b_in, path, cell, started, 0, 0, "no correction needed", station)
 
     # Constraint points: every interior knot and the sample halfway between each pair of knots,
     # where a spline's bulge between knots is largest; leaks elsewhere are added on retry.
@@ -157,29 +194,78 @@ def replan_ranges(cell: Cell, a_in_za, b_in_za, gamma, *, margin_deg: float = 1.
     weights = _objective(geo, basis)
     corrections = zero
     iterations = 0
+    # clearance is stated only where a pair comes within the horizon (and where it was lacking)
+    near = [] if station is None else [k for k in points if path.distances[k].min() < station.horizon_mm]
     for attempt in range(MAX_RETRIES + 1):
-        outcome, corrections, its = _solve(cell, geo, basis, weights, sorted(set(points)), ref_joints, bands, corrections)
+        near = sorted(set(near) | {g.index for g in path.gaps})
+        points = sorted(set(points) | set(near))
+        planes = [] if station is None else sep.separations(station, near, path.joints, path.a, path.b, path.distances)
+        outcome, corrections, its = _solve(cell, geo, basis, weights, points, ref_joints, bands, corrections,
+                                           station, planes, targets)
         iterations += its
         if outcome != "Solve_Succeeded" and outcome != "Solved_To_Acceptable_Level":
             status = Status.INFEASIBLE if outcome == "Infeasible_Problem_Detected" else Status.FAILED
             return _unchanged(a_in, b_in, g_in, status,
                               f"ipopt: {outcome} after {iterations} iterations in {attempt + 1} solve(s) "
-                              f"with {len(set(points))} constraint points; the last path checked had "
-                              f"{_describe_leaks(leaks, a_in, b_in)}",
+                              f"with {len(points)} constraint points and {len(planes)} separating planes; "
+                              f"the last path checked had {path.describe(station)}",
                               iterations, attempt + 1)
-        a1, b1, g1 = geo.path(basis, corrections)
-        leaks = _leaks(cell, a1, b1, g1, turns, bands)
-        if not leaks:
-            return _ok(a_in, b_in, a1, b1, g1, cell, turns, started, iterations, attempt + 1,
-                       f"{len(set(points))} constraint points")
-        points += [leak.index for leak in leaks]
-    if not _leaks(cell, a1, b1, g1, turns, bands, hard=True):
-        return _ok(a_in, b_in, a1, b1, g1, cell, turns, started, iterations, MAX_RETRIES + 1,
-                   f"inside the ranges but not the full margin ({_describe_leaks(leaks, a1, b1)})")
+        path = _Candidate.of(cell, geo.path(basis, corrections), turns, bands, station, targets)
+        if path.fine:
+            return _ok(a_in, b_in, path, cell, started, iterations, attempt + 1,
+                       f"{len(points)} constraint points" + (f", {len(planes)} separating planes" if planes else ""),
+                       station)
+        points += [leak.index for leak in path.leaks]
+    if path.fine_hard:
+        return _ok(a_in, b_in, path, cell, started, iterations, MAX_RETRIES + 1,
+                   f"inside the ranges and the clearance but not the full margin ({path.describe(station)})", station)
     return _unchanged(a_in, b_in, g_in, Status.FAILED,
-                      f"samples between knots still leave the ranges after {MAX_RETRIES + 1} solves "
-                      f"({iterations} ipopt iterations): {_describe_leaks(leaks, a1, b1)}; try more knots",
+                      f"samples between knots still break the constraints after {MAX_RETRIES + 1} solves "
+                      f"({iterations} ipopt iterations): {path.describe(station)}; try more knots",
                       iterations, MAX_RETRIES + 1)
+
+
+@dataclass(frozen=True)
+class _Candidate:
+    """A corrected path at full resolution and what it still lacks: its joint leaks against the
+    margin band and, with a station, its pair distances (N, P) mm and the gaps under the targets."""
+
+    a: np.ndarray
+    b: np.ndarray
+    gamma: np.ndarray
+    joints: np.ndarray
+    leaks: list
+    hard_leaks: list
+    distances: np.ndarray | None
+    gaps: list
+    hard_gaps: list
+
+    @classmethod
+    def of(cls, cell, path, turns, bands, station, targets) -> "_Candidate":
+        a, b, g = path
+        joints, status = joints_of_path(cell, a, b, g)
+        joints = apply_turns(joints, turns)
+        distances, gaps, hard = None, [], []
+        if station is not None:
+            distances = station_distances(station, joints)
+            gaps = sep.gaps(station, distances, 0.5 * (targets + station.clearance_mm))
+            hard = sep.gaps(station, distances, np.full(targets.shape, station.clearance_mm))
+        return cls(a, b, g, joints, _leaks(cell, joints, status, bands), _leaks(cell, joints, status, bands, hard=True),
+                   distances, gaps, hard)
+
+    @property
+    def fine(self) -> bool:
+        return not self.leaks and not self.gaps
+
+    @property
+    def fine_hard(self) -> bool:
+        return not self.hard_leaks and not self.hard_gaps
+
+    def describe(self, station) -> str:
+        text = _describe_leaks(self.leaks, self.a, self.b)
+        if station is not None:
+            text += "; " + sep.describe_gaps(station, self.gaps, self.a, self.b)
+        return text
 
 
 def _check_arrays(a_in_za, b_in_za, gamma) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -295,13 +381,12 @@ class _Leak:
     bound: float
 
 
-def _leaks(cell, a, b, gamma, turns, bands, hard: bool = False) -> list[_Leak]:
-    """The worst sample of each joint (and the reach) of each robot that leaves its band.
+def _leaks(cell, joints, status, bands, hard: bool = False) -> list[_Leak]:
+    """The worst sample of each joint (and the reach) of each robot that leaves its band, for
+    joints (N, 8) on the ranges' branch and IK statuses (N, 2).
 
     ``hard``: against the joint ranges themselves (and IK status), not the margin band.
     """
-    joints, status = joints_of_path(cell, a, b, gamma)
-    joints = apply_turns(joints, turns)
     out = []
     for i, name in enumerate(ROBOTS):
         lim = cell.robots[name].limits
@@ -356,8 +441,12 @@ def _objective(geo: _Geometry, basis: np.ndarray) -> tuple[np.ndarray, np.ndarra
 
 
 def _solve(cell, geo: _Geometry, basis: np.ndarray, weights: tuple[np.ndarray, np.ndarray], points: list[int],
-           ref_joints: np.ndarray, bands: dict[str, _Band], guess: np.ndarray) -> tuple[str, np.ndarray, int]:
-    """One ipopt solve; returns its return status, the knot corrections (K, 4) and iterations."""
+           ref_joints: np.ndarray, bands: dict[str, _Band], guess: np.ndarray, station=None,
+           planes: list | None = None, targets: np.ndarray | None = None) -> tuple[str, np.ndarray, int]:
+    """One ipopt solve; returns its return status, the knot corrections (K, 4) and iterations.
+
+    ``planes`` (:class:`planner.repair.clearance.Separation`, at samples among ``points``) keep
+    the station's pairs ``targets`` (P,) mm apart."""
     import casadi as ca  # slow to import: only where a path needs repair
 
     n, k = basis.shape
@@ -379,14 +468,20 @@ def _solve(cell, geo: _Geometry, basis: np.ndarray, weights: tuple[np.ndarray, n
     u = ca.horzcat(ca.cos(pitch) * ca.cos(psi), ca.cos(pitch) * ca.sin(psi), ca.sin(pitch))
     half = 0.5 * geo.l0 * u
     dgamma = at_points[:, 3] * (180.0 / math.pi)
-    for i, (name, pos) in enumerate((("A", mid - half), ("B", mid + half - ca.DM(np.tile(cell.b_in_a, (p.size, 1)))))):
+    tcp_za = {"A": mid - half, "B": mid + half}
+    joints = {}
+    for i, (name, pos) in enumerate((("A", tcp_za["A"]), ("B", tcp_za["B"] - ca.DM(np.tile(cell.b_in_a, (p.size, 1)))))):
         r = cell.robots[name]
         q, reach, radius2 = _symbolic_ik(ca, r, pos, ca.DM(geo.gamma[p, i]) + dgamma, ref_joints[p, 4 * i])
+        joints[name] = q
         band = bands[name]
         for j in range(4):
             opti.subject_to(opti.bounded(band.low[j], q[:, j], band.high[j]))
         opti.subject_to(opti.bounded(band.reach_low, reach, band.reach_high))
         opti.subject_to(radius2 >= MIN_RADIUS_MM**2)
+    if planes:
+        sep.state_separations(ca, opti, station, planes, {int(k): row for row, k in enumerate(p)}, joints, tcp_za,
+                              targets)
 
     gram_mid, gram_heading = weights
     cost = ca.trace(ca.mtimes([dm.T, ca.DM(gram_mid), dm])) + ca.mtimes([dpsi.T, ca.DM(gram_heading), dpsi])
@@ -440,13 +535,12 @@ def _unchanged(a, b, g, status: Status, message: str, iterations: int = 0, solve
     return Replanned(status, a.copy(), b.copy(), g.copy(), message, 0.0, iterations, solves)
 
 
-def _ok(a_in, b_in, a, b, g, cell, turns, started, iterations, solves, how: str) -> Replanned:
+def _ok(a_in, b_in, path: "_Candidate", cell, started, iterations, solves, how: str, station=None) -> Replanned:
+    a, b, g, joints = path.a, path.b, path.gamma, path.joints
     dev_a = np.linalg.norm(a - a_in, axis=1)
     dev_b = np.linalg.norm(b - b_in, axis=1)
     worst = float(max(dev_a.max(), dev_b.max()))
     at = int(np.argmax(np.maximum(dev_a, dev_b)))
-    joints, _ = joints_of_path(cell, a, b, g)
-    joints = apply_turns(joints, turns)
     slack = []
     for i, name in enumerate(ROBOTS):
         lim = cell.robots[name].limits
@@ -454,9 +548,14 @@ def _ok(a_in, b_in, a, b, g, cell, turns, started, iterations, solves, how: str)
         room = np.minimum(q - lim.position_min, lim.position_max - q).min(axis=0)
         j = int(np.argmin(room))
         slack.append(f"{name} JT{j + 1} {room[j]:.2f} deg")
+    clear = ""
+    if station is not None:
+        p = int(np.argmin(path.distances.min(axis=0)))
+        clear = (f"; least distance {sep.pair_words(station, p)} {path.distances[:, p].min():.1f} mm "
+                 f"(clearance {station.clearance_mm:g} mm)")
     message = (f"path moved by at most {worst:.1f} mm (robot A {dev_a.max():.1f} mm, robot B "
                f"{dev_b.max():.1f} mm, worst at sample {at} of {a.shape[0]}); least room to a limit: "
-               f"{', '.join(slack)}; {how}; {solves} ipopt solve(s), {iterations} iterations, "
+               f"{', '.join(slack)}{clear}; {how}; {solves} ipopt solve(s), {iterations} iterations, "
                f"{time.perf_counter() - started:.2f} s")
     return Replanned(Status.OK, a, b, g, message, worst, iterations, solves)
 

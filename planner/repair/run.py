@@ -30,13 +30,14 @@ import math
 import numpy as np
 
 from limits.checks import PairLimits, Violation
+from limits.clearance import clearance_violations
 from limits.kinematics import IKStatus
 from planner.cell import Cell
 from planner.pair import joints_of_path, program_of_joints
 from planner.repair.branches import choose_branches
 from planner.repair.pace import binding_of, pace_cap, raw_speeds
 from planner.repair.rigid import densify, rigid_length, task_path
-from planner.report.reasons import reasons_for
+from planner.report.reasons import clearance_pairs_text, reasons_for, violation_words
 from planner.types import Plan, Progress, RawRun, Repair, RepairKind, RepairMethod, Status, TimingCost
 from planner.verify import merge, verify_program
 
@@ -79,16 +80,34 @@ def repair_plan(cell: Cell, raw: RawRun, warnings: list[str], progress: Progress
         joints, status = joints_of_path(cell, a, b, gamma)
     joints, notes = choose_branches(joints, limits)
     repairs += [Repair(RepairKind.REPLAN, method=RepairMethod.BRANCH, reason=note) for note in notes]
-    if _position_problems(joints, status, limits):
-        replanned = _replan_ranges(cell, a, b, gamma, repairs, progress)
-        if replanned is None:
-            return _no_go(cell, raw, warnings, repairs)
+    crowded = [v for v in raw.violations if v.kind == "clearance"]
+    out_of_range = _position_problems(joints, status, limits)
+    if crowded or out_of_range:
+        path = replanned = (a, b, gamma)
+        if out_of_range:  # where the ranges alone cannot be kept, the clearance on top cannot either
+            replanned = _replan_ranges(cell, a, b, gamma, repairs, progress)
+            joints = _joints_in_range(cell, replanned, limits)
+            if joints is None:
+                return _no_go(cell, raw, warnings, repairs)
+            # the bent path may come too close where the raw one did not
+            crowded = crowded or clearance_violations(cell.station, joints, cell.sample_time)
+        if crowded:  # re-plan the input path keeping the clearance and the ranges at once
+            replanned = _replan_clearance(cell, path, crowded, repairs, progress)
+            joints = _joints_in_range(cell, replanned, limits)
+            if joints is None:
+                return _no_go(cell, raw, warnings, repairs)
         a, b, gamma = replanned
-        joints, status = joints_of_path(cell, a, b, gamma)
-        joints, _ = choose_branches(joints, limits)
-        if _position_problems(joints, status, limits):
-            return _no_go(cell, raw, warnings, repairs)
     return _timed(cell, raw, warnings, repairs, joints, grid, raw_speeds([a, b], grid), limits, progress)
+
+
+def _joints_in_range(cell, path, limits: PairLimits) -> np.ndarray | None:
+    """The joint path (N, 8) of a re-planned task path (a, b, gamma) on its best branches, or
+    None where there is no path or a joint still leaves its range (or a pose its reach)."""
+    if path is None:
+        return None
+    joints, status = joints_of_path(cell, *path)
+    joints, _ = choose_branches(joints, limits)
+    return None if _position_problems(joints, status, limits) else joints
 
 
 def _replan_ranges(cell, a, b, gamma, repairs: list[Repair], progress):
@@ -106,12 +125,34 @@ def _replan_ranges(cell, a, b, gamma, repairs: list[Repair], progress):
     return result.a_in_za, result.b_in_za, result.gamma
 
 
+def _replan_clearance(cell, path, crowded: list[Violation], repairs: list[Repair], progress):
+    """The clearance re-plan of ``path`` (a, b, gamma), with the joint ranges kept too (appends
+    its repair entry); the new path, or None."""
+    from planner.repair.replan import replan_clearance  # casadi is imported only where a path needs it
+
+    if progress is not None:
+        progress(f"{cell.name}: re-planning the path to keep the clearance")
+    result = replan_clearance(cell, *path)
+    what = clearance_pairs_text(crowded)
+    if result.status == Status.OK:
+        reason = f"the path comes closer than the clearance ({what}); re-planned around: {result.message}"
+    else:
+        reason = (f"no path found that keeps {cell.clearance:g} mm between {what}: "
+                  f"{result.message}")
+    repairs.append(Repair(RepairKind.REPLAN, method=RepairMethod.CLEARANCE, status=result.status, reason=reason))
+    if result.status != Status.OK:
+        return None
+    return result.a_in_za, result.b_in_za, result.gamma
+
+
 def _no_go(cell: Cell, raw: RawRun, warnings, repairs: list[Repair]) -> Plan:
     """No program: the path itself is infeasible (or never ends); the reasons come from the
     raw checks, what no timing can fix where there is such."""
     geometric = [v for v in raw.violations if v.kind not in TIMING_KINDS]
     final = list(raw.violations) if not raw.reached else (geometric or list(raw.violations))
-    return Plan(cell, raw, None, final, repairs, warnings, reasons_for(cell, raw, final, raw.trajectory))
+    reasons = reasons_for(cell, raw, final, raw.trajectory)
+    failed = [r for r in repairs if r.method == RepairMethod.CLEARANCE and r.status != Status.OK]
+    return Plan(cell, raw, None, final, repairs, warnings, [r.reason for r in failed[-1:]] + reasons)
 
 
 def _timed(cell: Cell, raw: RawRun, warnings, repairs: list[Repair], joints: np.ndarray, grid: np.ndarray,
@@ -152,7 +193,7 @@ def _timed(cell: Cell, raw: RawRun, warnings, repairs: list[Repair], joints: np.
         geometric = [v for v in last if v.kind not in TIMING_KINDS]
         if geometric:  # the path itself is off (distance, goal, range): no timing will fix it
             failure = "the timed path breaks what timing cannot fix: " + "; ".join(
-                f"{v.robot}{' JT%d' % v.joint if v.joint else ''} {v.kind}" for v in geometric)
+                violation_words(v) for v in geometric)
             break
         if progress is not None and last:
             progress(f"{cell.name}: the sampled program breaks {len(last)} limit(s) at scale {scale:g}; tightening")

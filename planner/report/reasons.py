@@ -77,7 +77,22 @@ def clearance_text(cell: Cell, v: Violation, program: Trajectory | None = None) 
         a, b = program.tcp[row, 0:3], program.tcp[row, 4:7]
         text += (f"; there TCP A is at ({a[0]:.0f}, {a[1]:.0f}, {a[2]:.0f}) mm in ZA, TCP B at "
                  f"({b[0]:.0f}, {b[1]:.0f}, {b[2]:.0f}) mm in ZB")
-    return text + "; move the path, the obstacle or the task frames (no repair re-plans around it)"
+    return text + "; move the path, the obstacle or the task frames"
+
+
+def clearance_pairs_text(violations) -> str:
+    """The pairs of clearance violations in words, each once: "robot B and obstacle 'post', the part and ..."."""
+    seen = dict.fromkeys(f"{body_name(v.robot)} and {body_name(v.against)}" for v in violations
+                         if v.kind == "clearance")
+    return ", ".join(seen)
+
+
+def violation_words(v: Violation) -> str:
+    """A violation's subject and kind in a few words: "robot B JT2 position", "the part and
+    obstacle 'crate' clearance" (never "None": the part has no robot)."""
+    if v.kind == "clearance":
+        return f"{body_name(v.robot)} and {body_name(v.against)} clearance"
+    return f"{v.robot}{' JT%d' % v.joint if v.joint else ''} {v.kind}"
 
 
 

@@ -65,7 +65,8 @@ def to_text(plan: Plan) -> str:
         lines.append("  raw generator violations (before repair):")
         lines += [f"    {_violation_line(v)}" for v in plan.raw.violations]
     for rep in plan.repairs:
-        lines.append(f"  repair: {rep.kind}: {rep.reason}" + (
+        method = f" ({rep.method})" if rep.method is not None and rep.kind == "replan" else ""
+        lines.append(f"  repair: {rep.kind}{method}: {rep.reason}" + (
             f" (duration {rep.cost.duration_before_s:.3f} s -> {rep.cost.duration_after_s:.3f} s)"
             if rep.cost is not None else ""))
     if plan.final_violations and plan.program is not None:

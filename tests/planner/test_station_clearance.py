@@ -42,7 +42,10 @@ def runs(tmp_path_factory):
     for name, text in cells.items():
         path = root / f"{name}.toml"
         path.write_text(text, encoding="utf-8")
-        status = cli.main(["plan", str(path), "--out", str(root / name), "--quiet"])
+        # the table is checked without repair: the repair bends B's path around it (a go, tested
+        # in tests/planner/repair/test_clearance_repair.py); here the check's own no-go is tested
+        extra = ["--no-repair"] if name == "near" else []
+        status = cli.main(["plan", str(path), "--out", str(root / name), "--quiet", *extra])
         out[name] = (path, root / name, status)
     return out
 
