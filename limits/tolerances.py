@@ -34,7 +34,7 @@ REPLAN_BAND_SLACK_DEG = 1e-2
 #: The clearance re-plan aims this far beyond the clearance (mm), reduced to what the start and
 #: goal leave: the timed program's rows fall between the path's samples (at most
 #: MAX_PATH_STEP_MM apart), where a body may pass a little nearer than at either sample.
-REPLAN_CLEARANCE_MARGIN_MM = 2.0
+REPLAN_CLEARANCE_MARGIN_MM = 5.0
 #: Station clearance distances are exact up to the clearance plus this (mm) and clipped there: the
 #: closed forms run only on bodies that near, and a plot still shows how close a pair came.
 CLEARANCE_EXACT_BAND_MM = 100.0

@@ -37,7 +37,7 @@ import numpy as np
 
 from limits.clearance import Obstacle, PartBox, Station
 from limits.distances import segment_box, segment_segment
-from limits.geometry import arm_segments
+from limits.geometry import POINTS, arm_segments
 from limits.models import Links
 from limits.tolerances import REPLAN_CLEARANCE_MARGIN_MM
 from planner.report.reasons import body_name
@@ -47,36 +47,41 @@ BODY_ENDS = ((0, 1), (2, 3), (3, 4), (4, 5), (5, 6))
 
 
 class _NumpyOps:
-    """The few casadi functions :func:`part_vertices` uses, for 1-D numpy rows: so the guesses
-    and the body selection use the very corners the constraints do."""
+    """The few casadi functions :func:`part_vertices` uses, for numpy rows (M, 3): so the
+    guesses and the body selection use the very corners the constraints do."""
 
-    norm_2 = staticmethod(np.linalg.norm)
+    sqrt = staticmethod(np.sqrt)
 
     @staticmethod
-    def horzcat(*values):
-        return np.array([float(v) for v in values])
+    def sum2(x):
+        return np.sum(x, axis=1, keepdims=True)
+
+    @staticmethod
+    def horzcat(*columns):
+        return np.hstack([np.broadcast_to(c, columns[0].shape) if np.ndim(c) == 0 else c for c in columns])
 
 
 NUMPY_OPS = _NumpyOps()
 
 
 def part_vertices(ca, a_za, b_za, part: PartBox) -> list:
-    """The part's eight corners as casadi (1, 3) rows, from TCP rows a_za, b_za (1, 3) in ZA, mm
-    (``ca`` = :data:`NUMPY_OPS` and (3,) numpy rows: the same corners in numpy)."""
+    """The part's eight corners as (M, 3) rows, from TCP rows a_za, b_za (M, 3) in ZA, mm: casadi
+    expressions, or numpy arrays with ``ca`` = :data:`NUMPY_OPS`."""
     along = b_za - a_za
-    u = along / ca.norm_2(along)
-    across = ca.horzcat(-u[1], u[0], 0.0)
-    across = across / ca.norm_2(across)  # z x u, horizontal
-    third = ca.horzcat(u[1] * across[2] - u[2] * across[1], u[2] * across[0] - u[0] * across[2],
-                       u[0] * across[1] - u[1] * across[0])  # u x across
+    length = ca.sqrt(ca.sum2(along * along))
+    u = along / length
+    ux, uy, uz = u[:, 0], u[:, 1], u[:, 2]
+    flat = ca.sqrt(ux * ux + uy * uy)
+    wx, wy = -uy / flat, ux / flat  # across = z x u / |z x u|, horizontal
+    across = ca.horzcat(wx, wy, 0.0 * wx)
+    third = ca.horzcat(-uz * wy, uz * wx, ux * wy - uy * wx)  # u x across
     centre = (a_za + b_za) / 2.0
-    half_length = ca.norm_2(along) / 2.0
     out = []
     for sl in (-1.0, 1.0):
         for sw in (-1.0, 1.0):
             for sh in (-1.0, 1.0):
-                out.append(centre + sl * half_length * u + sw * (part.width_mm / 2.0) * across
-                           + sh * (part.height_mm / 2.0) * third)
+                out.append(centre + (sl * 0.5) * u * length + (sw * part.width_mm / 2.0) * across
+                           + (sh * part.height_mm / 2.0) * third)
     return out
 
 
@@ -91,24 +96,25 @@ def box_corners(obstacle: Obstacle) -> list[np.ndarray]:
     return [np.array([x, y, z]) for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
 
 
-def separation_of_hulls(ca, vertices: list, radius_mm: float, others: list, other_radius_mm: float,
-                        normal, offset, clearance_mm) -> list:
-    """Constraint expressions, each >= 0, that hold iff the hull of ``vertices`` grown by
-    ``radius_mm`` keeps ``clearance_mm`` from the hull of ``others`` grown by ``other_radius_mm``
-    with the plane (normal (1, 3), offset): the first on its positive side, the other on its negative."""
-    out = [ca.dot(normal, v) - offset - radius_mm - clearance_mm for v in vertices]
-    out += [offset - ca.dot(normal, w if not isinstance(w, np.ndarray) else ca.DM(w).T) - other_radius_mm
+def separation_of_hulls(ca, vertices: list, radius_mm, others: list, other_radius_mm, normal, offset,
+                        clearance_mm) -> list:
+    """Constraint expressions (M, 1), each >= 0, that hold iff, row by row, the hull of
+    ``vertices`` (each (M, 3)) grown by ``radius_mm`` keeps ``clearance_mm`` from the hull of
+    ``others`` (each (M, 3), expressions or numbers) grown by ``other_radius_mm``, with the
+    plane (normal (M, 3), offset (M, 1)): the first on its positive side, the other on its
+    negative. Radii and clearance: numbers or (M, 1) columns; the clearance may be an
+    expression (a margin to maximise)."""
+    out = [ca.sum2(normal * v) - offset - radius_mm - clearance_mm for v in vertices]
+    out += [offset - ca.sum2(normal * (ca.DM(w) if isinstance(w, np.ndarray) else w)) - other_radius_mm
             for w in others]
-    out.append(1.0 - ca.dot(normal, normal))
+    out.append(1.0 - ca.sum2(normal * normal))
     return out
 
 
 def separation(ca, vertices: list, radius_mm: float, obstacle: Obstacle, normal, offset, clearance_mm) -> list:
-    """Constraint expressions, each >= 0, that hold iff the hull of ``vertices`` grown by
-    ``radius_mm`` keeps ``clearance_mm`` from ``obstacle`` with the plane (normal (1, 3), offset).
-
-    ``clearance_mm`` may be a number or a casadi expression (a margin to maximise)."""
-    return separation_of_hulls(ca, vertices, radius_mm, box_corners(obstacle), 0.0, normal, offset, clearance_mm)
+    """:func:`separation_of_hulls` for one body (vertices (1, 3)) and an obstacle, plane (1, 3), offset."""
+    corners = [w.reshape(1, 3) for w in box_corners(obstacle)]
+    return separation_of_hulls(ca, vertices, radius_mm, corners, 0.0, normal, offset, clearance_mm)
 
 
 def arm_points(ca, links: Links, joints_deg, base2za: np.ndarray) -> list:
@@ -129,11 +135,6 @@ def arm_points(ca, links: Links, joints_deg, base2za: np.ndarray) -> list:
         x, y = r * c1, r * s1
         out.append(ca.horzcat(*(m[i, 0] * x + m[i, 1] * y + m[i, 2] * z + m[i, 3] for i in range(3))))
     return out
-
-
-def body_ends(points: list, body: int, row: int) -> list:
-    """The two ends (1, 3) of body ``body`` (index into limits.geometry.BODIES) at constraint row ``row``."""
-    return [points[i][row, :] for i in BODY_ENDS[body]]
 
 
 def plane_guess(body: np.ndarray, radius_mm: float, other: np.ndarray, other_radius_mm: float,
@@ -218,33 +219,6 @@ def end_problem(station: Station, end_distances: np.ndarray) -> tuple[str, str]:
     return "", ""
 
 
-def wall_across(station: Station, tcp_ends: dict[str, np.ndarray]) -> str:
-    """Why no path of a TCP at all can get from its start to its goal, where an obstacle proves it:
-    the obstacle covers, on two axes of ZA, everything the TCP can reach (the bounds of the arm's
-    reach about its base: l3 + l1 + l2 + l5 horizontally, l4 - l6 -+ (l1 + l2) vertically), and the
-    start and goal lie on opposite sides of it on the third. Every path of that TCP then passes
-    through the obstacle. ``tcp_ends``: per robot its start and goal TCP (2, 3) in ZA. "" where
-    no obstacle proves it (a path may still be impossible: the solver decides then)."""
-    for name, arm in (("A", station.arm_a), ("B", station.arm_b)):
-        links, m = arm.links, arm.base2za
-        reach = links.l3 + links.l1 + links.l2 + links.l5
-        base = m[:3, 3]
-        lo = base + np.array([-reach, -reach, links.l4 - links.l6 - links.l1 - links.l2])
-        hi = base + np.array([reach, reach, links.l4 - links.l6 + links.l1 + links.l2])
-        start, goal = tcp_ends[name]
-        for ob in station.obstacles:
-            for axis in range(3):
-                rest = [i for i in range(3) if i != axis]
-                covers = all(ob.min_mm[i] <= lo[i] and ob.max_mm[i] >= hi[i] for i in rest)
-                sides = sorted([start[axis], goal[axis]])
-                if covers and sides[0] < ob.min_mm[axis] and sides[1] > ob.max_mm[axis]:
-                    return (f"obstacle '{ob.name}' cuts across robot {name}'s whole reach ({'xyz'[rest[0]]} and "
-                            f"{'xyz'[rest[1]]} in ZA) between its start and its goal ({'xyz'[axis]} = "
-                            f"{start[axis]:.0f} and {goal[axis]:.0f} mm, the obstacle from {ob.min_mm[axis]:.0f} "
-                            f"to {ob.max_mm[axis]:.0f} mm): every path of its TCP passes through it")
-    return ""
-
-
 def gaps(station: Station, distances: np.ndarray, targets: np.ndarray) -> list[Gap]:
     """The worst sample of each run of samples where a pair is under its target (``distances``
     (N, P) mm, ``targets`` (P,) mm), in pair order then path order."""
@@ -277,8 +251,6 @@ def separations(station: Station, rows: list[int], joints: np.ndarray, a_za: np.
     """The planes to state at samples ``rows`` of a path (joints (N, 8) deg, TCPs (N, 3) in ZA,
     its pair distances (N, P) mm): every supported body pair nearer than the station's horizon
     there, each with a starting plane from the path's own geometry."""
-    if not rows:
-        return []
     horizon = station.horizon_mm
     r = np.asarray(rows)
     column = {pair: p for p, pair in enumerate(station.pairs)}
@@ -306,7 +278,7 @@ def separations(station: Station, rows: list[int], joints: np.ndarray, a_za: np.
             p = column[(None, f"obstacle:{ob.name}")]
             for ri in np.flatnonzero(distances[r, p] < horizon):
                 row = rows[ri]
-                body = np.array(part_vertices(NUMPY_OPS, a_za[row], b_za[row], station.part))
+                body = np.vstack(part_vertices(NUMPY_OPS, a_za[row:row + 1], b_za[row:row + 1], station.part))
                 normal, offset = plane_guess(body, 0.0, corners, 0.0, box=ob)
                 out.append(Separation(row, p, ("part", -1), ("obstacle", o), normal, offset))
     return out
@@ -314,30 +286,50 @@ def separations(station: Station, rows: list[int], joints: np.ndarray, a_za: np.
 
 def state_separations(ca, opti, station: Station, found: list[Separation], position: dict[int, int],
                       joints: dict[str, object], tcp_za: dict[str, object], targets: np.ndarray) -> None:
-    """Add each plane of ``found`` to ``opti``: its normal and offset as variables, started at
-    its guess, the body pair kept ``targets[pair]`` apart. ``position`` maps a sample to its row
-    in the symbolic arrays; ``joints`` per robot (P, 4) deg and ``tcp_za`` per robot (P, 3) mm,
-    casadi expressions of the decision variables."""
+    """Add the planes of ``found`` to ``opti``: normals and offsets as variables, started at
+    their guesses, each body pair kept ``targets[pair]`` apart. ``position`` maps a sample to
+    its row in the symbolic arrays; ``joints`` per robot (P, 4) deg and ``tcp_za`` per robot
+    (P, 3) mm, casadi expressions of the decision variables.
+
+    Vectorised: the planes of one kind (an arm body and a box, the part and a box, two arm
+    bodies) are one (M, 3) normal and one (M, 1) offset, and their constraints a few (M, 1)
+    columns, so the problem's graph grows with the kinds, not with the planes."""
     if not found:
         return
     placement = {"A": station.arm_a, "B": station.arm_b}
-    points = {name: arm_points(ca, placement[name].links, joints[name], placement[name].base2za) for name in "AB"}
-    radii = {name: placement[name].geometry.radii_mm for name in "AB"}
+    rows = joints["A"].shape[0]
+    # every chain point of both arms at every row, stacked: (2 robots x 7 points x P rows, 3)
+    chain = ca.vertcat(*(ca.vertcat(*arm_points(ca, placement[n].links, joints[n], placement[n].base2za))
+                         for n in "AB"))
+    radii = {n: placement[n].geometry.radii_mm for n in "AB"}
+
+    def ends(group: list[Separation], which: str) -> tuple[list, object]:
+        """The two ends (M, 3) of each plane's ``which`` body ("body" or "other"), and their radii (M, 1)."""
+        side = [getattr(g, which) for g in group]
+        out = [chain[[("AB".index(r) * len(POINTS) + BODY_ENDS[k][e]) * rows + position[g.row]
+                      for (r, k), g in zip(side, group)], :] for e in range(2)]
+        return out, ca.DM([float(radii[r][k]) for r, k in side])
+
+    kinds: dict[str, list[Separation]] = {"box": [], "part": [], "arms": []}
     for sep in found:
-        row = position[sep.row]
-        kind, index = sep.body
+        kinds["part" if sep.body[0] == "part" else "box" if sep.other[0] == "obstacle" else "arms"].append(sep)
+    for kind, group in kinds.items():
+        if not group:
+            continue
+        m = len(group)
+        normal, offset = opti.variable(m, 3), opti.variable(m, 1)
+        opti.set_initial(normal, np.array([g.normal for g in group]))
+        opti.set_initial(offset, np.array([g.offset for g in group]))
         if kind == "part":
-            vertices, radius = part_vertices(ca, tcp_za["A"][row, :], tcp_za["B"][row, :], station.part), 0.0
+            at = [position[g.row] for g in group]
+            vertices, radius = part_vertices(ca, tcp_za["A"][at, :], tcp_za["B"][at, :], station.part), 0.0
         else:
-            vertices, radius = body_ends(points[kind], index, row), float(radii[kind][index])
-        other_kind, other_index = sep.other
-        if other_kind == "obstacle":
-            others, other_radius = box_corners(station.obstacles[other_index]), 0.0
+            vertices, radius = ends(group, "body")
+        if kind == "arms":
+            others, other_radius = ends(group, "other")
         else:
-            others, other_radius = body_ends(points[other_kind], other_index, row), float(radii[other_kind][other_index])
-        normal, offset = opti.variable(1, 3), opti.variable()
-        opti.set_initial(normal, sep.normal.reshape(1, 3))
-        opti.set_initial(offset, sep.offset)
-        for g in separation_of_hulls(ca, vertices, radius, others, other_radius, normal, offset,
-                                     float(targets[sep.pair])):
-            opti.subject_to(g >= 0)
+            corners = [box_corners(station.obstacles[g.other[1]]) for g in group]
+            others, other_radius = [np.array([c[k] for c in corners]) for k in range(8)], 0.0
+        target = ca.DM(targets[[g.pair for g in group]])
+        opti.subject_to(ca.vertcat(*separation_of_hulls(ca, vertices, radius, others, other_radius, normal, offset,
+                                                        target)) >= 0)

@@ -42,9 +42,9 @@ CLEARANCE_EXACT_BAND_MM), a separating plane per body pair (:mod:`planner.repair
 moving arm body and the part against each obstacle, every body of A against every body of B),
 aiming at the clearance plus REPLAN_CLEARANCE_MARGIN_MM. After each solve the full-resolution path
 is measured with the closed forms of :mod:`limits.clearance`; the worst sample of each run under
-the target becomes a constraint point. A pair under the clearance at the start or goal, or an
-obstacle that cuts across a TCP's whole reach between its start and goal, makes the problem
-infeasible before any solve.
+the target becomes a constraint point. A pair under the clearance at the start or goal makes
+the problem infeasible before any solve (a wall across an arm's whole reach between its start
+and goal is one: the arm joins its fixed base to its TCP, so at one end it crosses the wall).
 
 A joint's margin is at most a quarter of its range, and it is reduced, side by side, to what the start and goal leave: a start 0.3 deg
 from JT2's lower limit makes JT2's lower margin 0.3 deg, so the ends themselves never conflict
@@ -169,9 +169,6 @@ def _replan(cell: Cell, a_in_za, b_in_za, gamma, margin_deg: float, knots: int, 
         if problem:
             return _unchanged(a_in, b_in, g_in, Status.INFEASIBLE,
                               f"at the {where} itself, not between: {problem}; no path can start or end there")
-        wall = sep.wall_across(station, {"A": a_in[[0, -1]], "B": b_in[[0, -1]]})
-        if wall:
-            return _unchanged(a_in, b_in, g_in, Status.INFEASIBLE, wall)
         targets = sep.targets_mm(station, ends)
     bands = {name: _band(cell, name, ref_joints[[0, -1], 4 * i: 4 * i + 4], margin_deg) for i, name in enumerate(ROBOTS)}
 
@@ -479,17 +476,18 @@ def _solve(cell, geo: _Geometry, basis: np.ndarray, weights: tuple[np.ndarray, n
             opti.subject_to(opti.bounded(band.low[j], q[:, j], band.high[j]))
         opti.subject_to(opti.bounded(band.reach_low, reach, band.reach_high))
         opti.subject_to(radius2 >= MIN_RADIUS_MM**2)
-    if planes:
-        sep.state_separations(ca, opti, station, planes, {int(k): row for row, k in enumerate(p)}, joints, tcp_za,
-                              targets)
+    sep.state_separations(ca, opti, station, planes or [], {int(k): row for row, k in enumerate(p)}, joints, tcp_za,
+                          targets)
 
     gram_mid, gram_heading = weights
     cost = ca.trace(ca.mtimes([dm.T, ca.DM(gram_mid), dm])) + ca.mtimes([dpsi.T, ca.DM(gram_heading), dpsi])
     opti.minimize(cost)
     opti.set_initial(dm, guess[:, :3])
     opti.set_initial(dpsi, guess[:, 3])
-    opti.solver("ipopt", {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes",
-                          "ipopt.max_iter": MAX_ITERATIONS})
+    options = {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes", "ipopt.max_iter": MAX_ITERATIONS}
+    if planes:  # the planes start far from their optimum: the adaptive barrier needs about half the iterations
+        options["ipopt.mu_strategy"] = "adaptive"
+    opti.solver("ipopt", options)
     try:
         sol = opti.solve()
         values = np.column_stack([np.reshape(sol.value(dm), (k, 3)), np.reshape(sol.value(dpsi), (k, 1))])
