@@ -42,6 +42,8 @@ from limits.models import Links
 from limits.tolerances import REPLAN_CLEARANCE_MARGIN_MM
 from planner.report.reasons import body_name
 
+#: Gaps a message describes, the worst first.
+GAPS_SHOWN = 3
 #: Each body's ends among the chain points of :func:`arm_points` (the order of limits.geometry.POINTS).
 BODY_ENDS = ((0, 1), (2, 3), (3, 4), (4, 5), (5, 6))
 
@@ -238,12 +240,14 @@ def describe_gaps(station: Station, found: list[Gap], a_za: np.ndarray, b_za: np
     """Where each gap is: the pair, its distance, its sample, how far along the path, the TCPs in ZA."""
     n = a_za.shape[0]
     parts = []
-    for g in found:
+    shown = sorted(found, key=lambda g: g.distance_mm)[:GAPS_SHOWN]  # the worst: a reader acts on those
+    for g in shown:
         a, b = a_za[g.index], b_za[g.index]
         parts.append(f"{pair_words(station, g.pair)} {g.distance_mm:.1f} mm apart at sample {g.index} of {n} "
                      f"({100.0 * g.index / max(n - 1, 1):.0f}% along the path, TCP A at ({a[0]:.0f}, {a[1]:.0f}, "
                      f"{a[2]:.0f}), TCP B at ({b[0]:.0f}, {b[1]:.0f}, {b[2]:.0f}) mm in ZA)")
-    return ", ".join(parts) if parts else "every pair keeps the clearance"
+    more = f" and {len(found) - len(shown)} more run(s) of samples too close" if len(found) > len(shown) else ""
+    return ", ".join(parts) + more if parts else "every pair keeps the clearance"
 
 
 def separations(station: Station, rows: list[int], joints: np.ndarray, a_za: np.ndarray, b_za: np.ndarray,
