@@ -148,11 +148,10 @@ def arm_box_mm(chain: np.ndarray, radii, box) -> np.ndarray:
     lo, hi = box
     ends = ((2, 3), (3, 4), (4, 5), (5, 6))  # lower arm, upper arm, wrist, flange
 
-    def sampled_at(rows, step):
-        return np.min([_point_box(_along(chain[rows, i], chain[rows, j], step), lo, hi).min(axis=1) - radii[body]
-                       for body, (i, j) in enumerate(ends, start=1)], axis=0)
+    def body(k: int, i: int, j: int):  # each body refined on its own rows: most are far most of the time
+        return lambda rows, step: _point_box(_along(chain[rows, i], chain[rows, j], step), lo, hi).min(axis=1) - radii[k]
 
-    return _refined(sampled_at, chain.shape[0])
+    return np.min([_refined(body(k, i, j), chain.shape[0]) for k, (i, j) in enumerate(ends, start=1)], axis=0)
 
 
 def _edges(corners: np.ndarray):
