@@ -132,12 +132,12 @@ COARSE_MM = 20.0
 NEAR_MM = CLEARANCE + 10.0
 
 
-def _refined(sampled_at, n: int) -> np.ndarray:
+def _refined(sampled_at, n: int, near_mm: float = NEAR_MM) -> np.ndarray:
     """A lower bound (N,) of a distance from ``sampled_at(rows, step)`` (the sampled least
-    distances at those rows): every row at COARSE_MM, the rows whose bound is under NEAR_MM
+    distances at those rows): every row at COARSE_MM, the rows whose bound is under ``near_mm``
     again at STEP_MM; each sampled value less half its step."""
     bound = sampled_at(np.arange(n), COARSE_MM) - COARSE_MM / 2.0
-    near = np.flatnonzero(bound < NEAR_MM)
+    near = np.flatnonzero(bound < near_mm)
     if near.size:
         bound[near] = sampled_at(near, STEP_MM) - STEP_MM / 2.0
     return bound
@@ -312,4 +312,58 @@ def test_a_post_under_the_part_and_bs_flange_is_bent_around(tmp_path):
         assert arm_box_mm(chain[robot], radii_of(cell, robot), POST).min() >= CLEARANCE, robot
     part = part_box_mm(chain["A"][:, 6], chain["B"][:, 6], 300.0, 200.0, POST)
     assert part.min() >= CLEARANCE, (float(part.min()), int(np.argmin(part)))
+    assert recheck(run["path"], run["out"] / "program.csv") == []
+
+
+def _point_segment(points: np.ndarray, q0: np.ndarray, q1: np.ndarray) -> np.ndarray:
+    """Distance (N, S) of points (N, S, 3) to segments q0-q1 (N, 3): project, clamp, measure."""
+    d = q1 - q0
+    t = np.einsum("nsk,nk->ns", points - q0[:, None], d) / np.maximum((d * d).sum(axis=1), 1e-12)[:, None]
+    foot = q0[:, None] + np.clip(t, 0.0, 1.0)[..., None] * d[:, None]
+    return np.linalg.norm(points - foot, axis=2)
+
+
+def arm_arm_mm(chain_a: np.ndarray, radii_a, chain_b: np.ndarray, radii_b, near_mm: float = NEAR_MM) -> np.ndarray:
+    """Least distance (N,) between the two arms' capsules (the columns against each other
+    excepted: they never move), never above the true one: A's axes sampled, each point measured
+    exactly to B's axis (1-Lipschitz along A's axis: within half the step)."""
+    ends = ((0, 1), (2, 3), (3, 4), (4, 5), (5, 6))
+
+    def pair(i: int, j: int):
+        (a0, a1), (b0, b1) = ends[i], ends[j]
+        return lambda rows, step: (_point_segment(_along(chain_a[rows, a0], chain_a[rows, a1], step),
+                                                  chain_b[rows, b0], chain_b[rows, b1]).min(axis=1)
+                                   - radii_a[i] - radii_b[j])
+
+    return np.min([_refined(pair(i, j), chain_a.shape[0], near_mm) for i in range(5) for j in range(5) if i or j],
+                  axis=0)
+
+
+#: B's base at (-900, 850) mm in ZA, beside A's: its arm runs alongside A's, 85 mm from it at the
+#: start and 83 mm at the goal, 79 mm in between; a clearance of 81 mm is kept at both ends
+#: and broken only mid-path.
+ALONGSIDE = "task_frame = [-1700.0, 1450.0, 1100.0, 180.0]"
+
+
+@pytest.mark.slow
+def test_arms_too_close_mid_path_are_bent_apart(tmp_path):
+    text = _coarse().replace("task_frame = [1800.0, -200.0, 1100.0, 180.0]", ALONGSIDE) \
+        .replace("sample_time = 0.02", "sample_time = 0.02\nclearance = 81.0")
+    run = _plan(tmp_path, "alongside", text)
+    report = run["report"]
+    raw = [v for v in report["raw"]["violations"] if v["kind"] == "clearance"]
+    assert [(v["robot"], v["against"]) for v in raw] == [("A", "B")] and raw[0]["t_first"] > 1.0
+    assert run["status"] == 0 and report["verdict"] == "go", report["reasons"]
+    replan = next(r for r in report["repairs"] if r.get("method") == "clearance")
+    assert replan["status"] == "ok" and "robot A and robot B" in replan["reason"]
+    cell = tomllib.loads(run["path"].read_text(encoding="utf-8"))
+    radii = {r: radii_of(cell, r) for r in "AB"}
+    _, _, raw_joints = _joints(run["out"] / "raw.csv")
+    raw_gap = arm_arm_mm(chain_in_za(cell, "A", raw_joints[:, :4]), radii["A"],
+                         chain_in_za(cell, "B", raw_joints[:, 4:]), radii["B"], near_mm=91.0)
+    assert raw_gap.min() < 81.0 - STEP_MM and raw_gap[0] > 81.0  # too close mid-path only
+    _, _, joints = _joints(run["out"] / "program.csv")
+    gap = arm_arm_mm(chain_in_za(cell, "A", joints[:, :4]), radii["A"], chain_in_za(cell, "B", joints[:, 4:]), radii["B"],
+                     near_mm=91.0)
+    assert gap.min() >= 81.0, (float(gap.min()), int(np.argmin(gap)))
     assert recheck(run["path"], run["out"] / "program.csv") == []
