@@ -25,6 +25,7 @@ once, at the end.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -97,7 +98,8 @@ def repair_plan(cell: Cell, raw: RawRun, warnings: list[str], progress: Progress
             if joints is None:
                 return _no_go(cell, raw, warnings, repairs)
         a, b, gamma = replanned
-    return _timed(cell, raw, warnings, repairs, joints, grid, raw_speeds([a, b], grid), limits, progress)
+    plan = _timed(cell, raw, warnings, repairs, joints, grid, raw_speeds([a, b], grid), limits, progress)
+    return _still_too_close(cell, plan) if crowded else plan
 
 
 def _joints_in_range(cell, path, limits: PairLimits) -> np.ndarray | None:
@@ -108,6 +110,17 @@ def _joints_in_range(cell, path, limits: PairLimits) -> np.ndarray | None:
     joints, status = joints_of_path(cell, *path)
     joints, _ = choose_branches(joints, limits)
     return None if _position_problems(joints, status, limits) else joints
+
+
+def _still_too_close(cell: Cell, plan: Plan) -> Plan:
+    """A clearance re-plan whose timed, verified program still comes too close (between the
+    path's samples) is a no-go whose first reason says so, in the re-plan's words."""
+    close = [v for v in plan.final_violations if v.kind == "clearance"]
+    if plan.go or not close:
+        return plan
+    lead = (f"no path found that keeps {cell.clearance:g} mm between {clearance_pairs_text(close)}: the "
+            f"re-planned path, timed and verified at every row of the program, still comes too close")
+    return dataclasses.replace(plan, reasons=(lead, *plan.reasons))
 
 
 def _replan_ranges(cell, a, b, gamma, repairs: list[Repair], progress):

@@ -367,3 +367,26 @@ def test_arms_too_close_mid_path_are_bent_apart(tmp_path):
                      near_mm=91.0)
     assert gap.min() >= 81.0, (float(gap.min()), int(np.argmin(gap)))
     assert recheck(run["path"], run["out"] / "program.csv") == []
+
+
+@pytest.mark.slow
+def test_a_re_planned_program_still_too_close_is_a_no_go_in_the_re_plans_words(tmp_path, monkeypatch):
+    # the verification is the judge: make it find the part too close on the timed program (as it
+    # would between the path's samples) and the plan must say no path was found, naming the part
+    import planner.repair.run as run_mod
+    from limits.checks import Violation
+    from planner.cell import load_cell
+    from planner.pipeline import plan
+
+    real = run_mod.verify_program
+    monkeypatch.setattr(run_mod, "verify_program", lambda cell, program: real(cell, program) + [
+        Violation(None, None, "clearance", 10.0, 49.0, 50.0, against="obstacle:crate")])
+    path = tmp_path / "crate.toml"
+    path.write_text(_cells()["crate"], encoding="utf-8")
+    result = plan(load_cell(path))
+    assert not result.go and result.program is None
+    assert result.reasons[0].startswith("no path found that keeps 50 mm between the part and obstacle 'crate'")
+    assert [r.method for r in result.repairs][:1] == ["clearance"]
+    timing = [r for r in result.repairs if r.kind == "retime"]
+    assert timing and "the part and obstacle 'crate' clearance" in timing[0].reason  # not "None clearance"
+    assert not any("None" in r.reason for r in result.repairs)
