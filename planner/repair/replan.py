@@ -95,8 +95,10 @@ ROBOTS = ("A", "B")
 class Replanned:
     """A re-planned task path (or why there is none).
 
-    ``status`` is "ok" (every joint inside its range at every sample), "infeasible" (no such
-    path exists within this formulation: a start or goal outside, or the NLP proven locally
+    ``status`` is "ok" (every joint inside its range at every sample, and for
+    :func:`replan_clearance` every pair of the station's bodies at least the clearance apart),
+    "infeasible" (no such path exists within this formulation: a start or goal outside or too
+    close, or the NLP proven locally
     infeasible by ipopt) or "failed" (the solver stopped without an answer, or samples still
     leak out after the retries). The arrays are the full-resolution path: the input path where
     the status is not "ok". Shapes: ``a_in_za`` (N, 3) mm, ``b_in_za`` (N, 3) mm, ``gamma``

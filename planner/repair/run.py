@@ -10,6 +10,10 @@ needs it, each listed in the report with its reason and its cost:
 3. ``joint-range`` (casadi/ipopt, :mod:`planner.repair.replan`): where a joint still leaves its
    range (or a pose is out of reach) mid-path, the path is bent as little as possible to stay
    inside, keeping start, goal and the rigid length.
+3b. ``clearance`` (casadi/ipopt, :func:`planner.repair.replan.replan_clearance`): where the raw
+   run (or the path step 3 bent) comes closer than the station's clearance, the input path is
+   bent as little as possible to keep it (and the ranges), start, goal and rigid length kept;
+   a pair too close at the start or goal, or no path found, is a no-go with no timing tried.
 4. ``retime`` (TOPP-RA, :mod:`planner.repair.retime`) or ``jerk`` (:mod:`planner.repair.jerk`):
    one path parameter for both robots, so the pair keeps its relative geometry, under the pace
    cap of :mod:`planner.repair.pace` (no TCP faster than the larger of its programmed and its
