@@ -255,32 +255,63 @@ def exceeds_share(share):
     return share > 1.0 + LIMIT_RELATIVE_SLACK
 
 
+#: Rows per block of :func:`check_program`: a block's dozen (rows, 8) float64 temporaries stay
+#: in the CPU cache, and no temporary grows with the program (a million-row program would
+#: otherwise need half a kilobyte of temporaries a row).
+CHECK_BLOCK_ROWS = 2048
+
+
 def check_program(joints_deg: np.ndarray, limits: PairLimits, sample_time: float) -> list[Violation]:
-    """Every violation of a joint program (M, 8) [deg] at its period ``sample_time`` [s]."""
+    """Every violation of a joint program (M, 8) [deg] at its period ``sample_time`` [s].
+
+    The rules of :func:`finite_differences`, in blocks of rows: each value is the same float
+    operation on the same rows as over the whole program, and the first time and the worst
+    value of each (column, kind) are taken across the blocks in row order, so the findings
+    are those of one whole-program pass.
+    """
     q = np.asarray(joints_deg, dtype=np.float64)
     if q.ndim != 2 or q.shape[1] != 2 * JOINT_COUNT or q.shape[0] == 0:
         raise ValueError(f"expected joint rows of shape (M, 8) with M >= 1, got {q.shape}")
-    v, a, j = finite_differences(q, sample_time)
+    m = q.shape[0]
     worst = _Worst()
     slack = 1.0 + LIMIT_RELATIVE_SLACK
-    below = limits.position_min - q
-    above = q - limits.position_max
-    _collect(worst, "position", np.maximum(below, above), q, sample_time, lambda c, k: (
-        limits.position_min[c] if below[k, c] > 0 else limits.position_max[c]))
-    for kind, values, limit in (("velocity", v, limits.velocity), ("acceleration", a, limits.acceleration),
-                                ("jerk", j, limits.jerk)):
-        ratio = np.abs(values) / (limit * slack)  # 0 under no limit (+inf)
-        _collect(worst, kind, ratio - 1.0, np.abs(values), sample_time, lambda c, k, lim=limit: lim[c])
+    rates = (("velocity", limits.velocity * slack, limits.velocity),
+             ("acceleration", limits.acceleration * slack, limits.acceleration),
+             ("jerk", limits.jerk * slack, limits.jerk))
+    # times 0 .. M+2: the derivatives at time T use rows T-3 .. T of the program padded with
+    # three copies of its first row before and of its last row after (q_pad index T .. T+3)
+    for first in range(0, m + 3, CHECK_BLOCK_ROWS):
+        last = min(first + CHECK_BLOCK_ROWS, m + 3)
+        pad = q[np.clip(np.arange(first - 3, last), 0, m - 1)]  # q_pad rows first .. last+2
+        v = np.diff(pad, axis=0) / sample_time
+        a = np.diff(v, axis=0) / sample_time
+        j = np.diff(a, axis=0) / sample_time  # times first .. last-1, as a[1:] and v[2:]
+        if first < m:
+            rows = q[first:min(last, m)]
+            below = limits.position_min - rows
+            above = rows - limits.position_max
+            _collect(worst, "position", np.maximum(below, above), rows, first, sample_time,
+                     lambda c, k, below=below: (limits.position_min[c] if below[k, c] > 0
+                                                else limits.position_max[c]))
+        for (kind, bound, limit), values in zip(rates, (v[2:], a[1:], j)):
+            size = np.abs(values)
+            ratio = size / bound  # 0 under no limit (+inf)
+            _collect(worst, kind, ratio - 1.0, size, first, sample_time, lambda c, k, lim=limit: lim[c])
     return worst.violations()
 
 
-def _collect(worst: _Worst, kind: str, excess: np.ndarray, peak: np.ndarray, dt: float, limit_of) -> None:
-    """Add, per column with any excess > 0, the first time and the row of the largest excess."""
+def _collect(worst: _Worst, kind: str, excess: np.ndarray, peak: np.ndarray, offset: int, dt: float,
+             limit_of) -> None:
+    """Add, per column with any excess > 0, the first time and the row of the largest excess;
+    ``offset`` is the row index of the block's first row in the whole program."""
     broken = excess > 0.0
+    if not broken.any():
+        return
     for c in np.flatnonzero(broken.any(axis=0)):
         first = int(np.argmax(broken[:, c]))
         k = int(np.argmax(excess[:, c]))
-        worst.add(int(c), kind, first * dt, float(excess[k, c]), float(peak[k, c]), float(limit_of(c, k)))
+        worst.add(int(c), kind, (offset + first) * dt, float(excess[k, c]), float(peak[k, c]),
+                  float(limit_of(c, k)))
 
 
 # --- reach, distance, goals -------------------------------------------------------------------
