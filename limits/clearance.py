@@ -45,6 +45,8 @@ from limits.tolerances import CLEARANCE_EXACT_BAND_MM, LEVEL_PART_SINE
 
 #: Body pairs per block of the closed forms: their (8, block) temporaries stay in the CPU cache.
 _BLOCK = 4096
+#: Rows per block of :func:`clearance_violations` (its temporaries stay a few MB whatever the run).
+_ROWS_BLOCK = 4096
 
 
 @dataclass(frozen=True)
@@ -341,6 +343,17 @@ def clearance_violations(station: Station, joints_deg: np.ndarray, sample_time: 
     """Every pair of bodies closer than the station's clearance at some row of joints (N, 8)
     [deg]: kind "clearance", robot "A"/"B" (None: the part), ``against`` the other body, peak the
     least distance (mm), limit the clearance (mm)."""
-    found = clearance_findings(station, joints_deg, sample_time).findings
-    return [Violation(f.robot, None, "clearance", f.t_first, f.peak_mm, f.limit_mm, against=f.against)
-            for f in found]
+    # In blocks of rows, the findings of clearance_findings (first row under the clearance, least
+    # distance per pair): the segments, bounds and masks of a whole program would be about a
+    # kilobyte a row at once.
+    q = np.asarray(joints_deg, dtype=np.float64)
+    first: dict[int, int] = {}
+    least = np.full(len(station.pairs), np.inf)
+    for start in range(0, max(q.shape[0], 1), _ROWS_BLOCK):
+        distance = station_distances(station, q[start:start + _ROWS_BLOCK])
+        np.minimum(least, distance.min(axis=0, initial=np.inf), out=least)
+        under = distance < station.clearance_mm
+        for p in np.flatnonzero(under.any(axis=0)):
+            first.setdefault(int(p), start + int(np.argmax(under[:, p])))
+    return [Violation(station.pairs[p][0], None, "clearance", first[p] * sample_time, float(least[p]),
+                      station.clearance_mm, against=station.pairs[p][1]) for p in sorted(first)]
