@@ -57,7 +57,8 @@ def fk(links: Links, joints_deg: np.ndarray) -> np.ndarray:
 
 
 def ik(
-    links: Links, poses: np.ndarray, jt1_seed_deg: float = 0.0, *, continuous: bool = True
+    links: Links, poses: np.ndarray, jt1_seed_deg: float = 0.0, *, continuous: bool = True,
+    out: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Joints (..., 4) [deg] and :class:`IKStatus` codes (...) for TCP poses (..., 4) [mm, deg].
 
@@ -76,13 +77,23 @@ def ik(
     bit): sin and cos of the lower arm angle come from the angle-sum identities with the
     triangle's own cosines instead of two more transcendental passes, and radii from sqrt
     rather than hypot (no overflow at robot sizes).
+
+    ``out``: (joints, status) arrays of the result's shapes (float64, int8; views of wider
+    arrays are fine) written in place and returned, so a caller assembling both robots' columns
+    needs no second copy.
     """
     p = np.asarray(poses, dtype=np.float64)
-    if p.ndim == 1:  # one pose: a trajectory of one row
+    if p.ndim == 1 and out is None:  # one pose: a trajectory of one row
         joints, status = ik(links, p[np.newaxis], jt1_seed_deg, continuous=continuous)
         return joints[0], status.reshape(())
-    joints = np.empty(p.shape, dtype=np.float64)
-    status = np.zeros(p.shape[:-1], dtype=np.int8)
+    if out is None:
+        joints = np.empty(p.shape, dtype=np.float64)
+        status = np.zeros(p.shape[:-1], dtype=np.int8)
+    else:
+        joints, status = out
+        if joints.shape != p.shape or status.shape != p.shape[:-1] or p.ndim < 2:
+            raise ValueError(f"out shapes {joints.shape}, {status.shape} do not fit poses {p.shape}")
+        status[...] = 0
     q1 = np.empty(p.shape[:-1], dtype=np.float64)  # eq. (5), rad, before the branch is chosen
     # In blocks of rows: the dozen temporaries of a block stay in the CPU cache, where over the
     # whole array each pass would go to memory (about 2x faster at 1e6 poses).

@@ -63,10 +63,12 @@ def generate_raw(cell: Cell, progress: Progress | None = None, *, online: bool =
         if progress is not None and time.monotonic() > next_report:
             progress(f"{cell.name}: generator at t = {gen.t:.1f} s of at most {cell.max_duration:g} s")
             next_report = time.monotonic() + PROGRESS_PERIOD_S
+    # The trajectory's TCP and distance columns are views of the generator's own row buffer
+    # (72 bytes a row, grown in place): no copy of a whole long run is made.
     table = np.frombuffer(rows).reshape(-1, 9)
-    tcp = table[:, :8].copy()
+    tcp = table[:, :8]
     tcp[:, 4:7] -= cell.b_in_a  # B in ZB
-    return _checked_run(cell, tcp, table[:, 8].copy(), gen, diverged_at)
+    return _checked_run(cell, tcp, table[:, 8], gen, diverged_at)
 
 
 def _checked_run(cell: Cell, tcp: np.ndarray, distance_change: np.ndarray, gen: CoordinatedGenerator,

@@ -17,7 +17,7 @@ from limits.checks import (PairLimits, Violation, check_program, distance_violat
 from limits.clearance import clearance_violations
 from limits.tolerances import TIME_GRID_TOLERANCE_S
 from planner.cell import Cell
-from planner.pair import program_of_joints
+from planner.pair import distance_change_of_joints, program_of_joints
 from planner.report.json import json_ready, peaks
 from planner.report.reasons import reason_text
 from planner.types import Trajectory
@@ -35,11 +35,11 @@ def verify_program(cell: Cell, program: Trajectory) -> list[Violation]:
     a, b = cell.robots["A"], cell.robots["B"]
     limits = PairLimits.of(a.limits, b.limits)
     found = check_program(program.joints, limits, cell.sample_time)
-    fk_program = program_of_joints(cell, program.joints)
-    found += distance_violation(fk_program.distance_change, cell.distance_tolerance, cell.sample_time)
-    tcp = fk_program.tcp
+    found += distance_violation(distance_change_of_joints(cell, program.joints), cell.distance_tolerance,
+                                cell.sample_time)
+    ends = program_of_joints(cell, program.joints[[0, -1]]).tcp  # FK of the first and the last row
     for name, cols, robot in (("A", slice(0, 3), a), ("B", slice(4, 7), b)):
-        found += program_end_violations(name, tcp[0, cols], tcp[-1, cols], robot.start[:3], robot.goal,
+        found += program_end_violations(name, ends[0, cols], ends[-1, cols], robot.start[:3], robot.goal,
                                         program.duration_s)
     found += clearance_violations(cell.station, program.joints, cell.sample_time)
     return sort_violations(found)
