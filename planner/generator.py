@@ -231,22 +231,35 @@ def run_batch(gen: CoordinatedGenerator, steps: int, diverged: float, rows) -> b
     """Step ``gen`` up to ``steps`` cycles at override 1 (or until done), appending rows to ``rows``.
 
     The batch form of :meth:`CoordinatedGenerator.step` for a whole run: the same float
-    operations in the same order, so the same rows bit for bit (tests/planner/test_raw_batch.py),
-    but the state lives in local variables instead of attributes and the two robots' cycles are
-    written out inline, a few times fewer Python operations per cycle. Each cycle appends
+    results, so the same rows bit for bit (tests/planner/test_raw_batch.py), with the state in
+    local variables and the two robots' cycles written out inline. Each cycle appends
     ``(A xyz, gamma_a, B xyz, gamma_b, dl)`` in ZA to ``rows`` (an ``array('d')``).
     Returns True if it stopped because ``|dl|`` reached ``diverged`` (or NaN); that cycle's row is
     not appended. ``gen`` is left in the state after the last cycle run, as if stepped online.
+
+    What the online step computes twice, once per robot's view, is computed once here where
+    IEEE arithmetic makes both views the same number: B's vector to A is exactly the negation
+    of A's to B (x - y = -(y - x)), so the two TCP-TCP lengths, distance changes and
+    corrections agree, B's unit vector is A's negated and ``vp + vc (-u)`` is ``vp - vc u`` (a
+    component where the TCPs line up exactly may differ in the sign of a zero velocity term,
+    which the position it is added to absorbs).
+    Each robot's distance to its goal at the end of a cycle is the start of the next cycle's
+    V^P (the same expression), and the goal test calls math.dist only within a relative 1e-9 of
+    the 0.01 mm threshold, where the plain square root could round to the other side. The
+    heading unwrap rounds only when the heading jumped by more than 3 rad: below that
+    ``round`` gives 0 and the online step adds 0.0. When the two views do not mirror each other
+    (a generator assembled by hand), the cycles are the online step itself.
     """
     ga, gb = gen.robot_a, gen.robot_b
+    if ga.l0 != gb.l0 or gb._u != tuple(-u for u in ga._u):
+        return _online_batch(gen, steps, diverged, rows)
     ma, mb = ga.motion, gb.motion
     dt = gen.dt
     ax, ay, az = ga.p
     bx, by, bz = gb.p
-    l0a, l0b = ga.l0, gb.l0
+    l0 = ga.l0
     ia, ib = ga.i, gb.i
-    uax, uay, uaz = ga._u
-    ubx, uby, ubz = gb._u
+    ux, uy, uz = ga._u
     ha, hb, ha0, hb0 = ga._heading, gb._heading, ga._heading0, gb._heading0
     sga, sgb = ma.start_gamma, mb.start_gamma
     gain_a, gain_b, ti_a, ti_b = ma.gain, mb.gain, ma.integral_time, mb.integral_time
@@ -254,73 +267,82 @@ def run_batch(gen: CoordinatedGenerator, steps: int, diverged: float, rows) -> b
     gbx, gby, gbz = goal_b = mb.goal
     speed_a, speed_b = ma.speed * 1.0, mb.speed * 1.0  # as step() scales by override = 1.0
     reach_a, reach_b = speed_a * dt, speed_b * dt
-    gamma_a, gamma_b, dla, dlb = ga.gamma, gb.gamma, ga.dl, gb.dl
+    gamma_a, gamma_b, dl = ga.gamma, gb.gamma, ga.dl
     at_a, at_b = ga.at_goal, gb.at_goal
     k, done = gen.k, gen.done
+    near_sq = (GOAL_REACHED_MM * (1.0 - 1e-9)) ** 2  # surely within the goal threshold
+    far_sq = (GOAL_REACHED_MM * (1.0 + 1e-9)) ** 2  # surely beyond it
+    goal_mm, settled_mm, two_pi, deg = GOAL_REACHED_MM, DISTANCE_SETTLED_MM, _TWO_PI, _DEG
+    sqrt_, atan2_, dist_, round_ = sqrt, atan2, dist, round
+    eax, eay, eaz = gax - ax, gay - ay, gaz - az
+    ebx, eby, ebz = gbx - bx, gby - by, gbz - bz
     blew_up = False
     extend = rows.extend
     k_end = k + steps
     while not done and k < k_end:
-        # robot A's step toward B's sampled TCP, then robot B's toward A's (RobotGenerator.step)
+        # both robots' steps from the sampled TCPs (RobotGenerator.step): the one line between them
         vx, vy, vz = bx - ax, by - ay, bz - az
-        length = sqrt(vx * vx + vy * vy + vz * vz)
+        length = sqrt_(vx * vx + vy * vy + vz * vz)
         if length > 0.0:
-            uax, uay, uaz = vx / length, vy / length, vz / length
-        dl = length - l0a
-        ia = ia + dl * dt
-        vc = gain_a * (dl + ia / ti_a)
-        ex, ey, ez = gax - ax, gay - ay, gaz - az
-        e = sqrt(ex * ex + ey * ey + ez * ez)
+            ux, uy, uz = vx / length, vy / length, vz / length
+        change = length - l0
+        change_dt = change * dt
+        ia = ia + change_dt
+        vc = gain_a * (change + ia / ti_a)
+        e = sqrt_(eax * eax + eay * eay + eaz * eaz)
         if e > reach_a:
             f = speed_a / e
-            vpx, vpy, vpz = ex * f, ey * f, ez * f
+            ax, ay, az = ax + (eax * f + vc * ux) * dt, ay + (eay * f + vc * uy) * dt, az + (eaz * f + vc * uz) * dt
         else:
-            vpx, vpy, vpz = ex / dt, ey / dt, ez / dt
-        nax, nay, naz = ax + (vpx + vc * uax) * dt, ay + (vpy + vc * uay) * dt, az + (vpz + vc * uaz) * dt
-        vx, vy, vz = ax - bx, ay - by, az - bz
-        length = sqrt(vx * vx + vy * vy + vz * vz)
-        if length > 0.0:
-            ubx, uby, ubz = vx / length, vy / length, vz / length
-        dl = length - l0b
-        ib = ib + dl * dt
-        vc = gain_b * (dl + ib / ti_b)
-        ex, ey, ez = gbx - bx, gby - by, gbz - bz
-        e = sqrt(ex * ex + ey * ey + ez * ez)
+            ax, ay, az = ax + (eax / dt + vc * ux) * dt, ay + (eay / dt + vc * uy) * dt, az + (eaz / dt + vc * uz) * dt
+        ib = ib + change_dt
+        vc = gain_b * (change + ib / ti_b)
+        e = sqrt_(ebx * ebx + eby * eby + ebz * ebz)
         if e > reach_b:
             f = speed_b / e
-            vpx, vpy, vpz = ex * f, ey * f, ez * f
+            bx, by, bz = bx + (ebx * f - vc * ux) * dt, by + (eby * f - vc * uy) * dt, bz + (ebz * f - vc * uz) * dt
         else:
-            vpx, vpy, vpz = ex / dt, ey / dt, ez / dt
-        bx, by, bz = bx + (vpx + vc * ubx) * dt, by + (vpy + vc * uby) * dt, bz + (vpz + vc * ubz) * dt
-        ax, ay, az = nax, nay, naz
+            bx, by, bz = bx + (ebx / dt - vc * ux) * dt, by + (eby / dt - vc * uy) * dt, bz + (ebz / dt - vc * uz) * dt
         # both orient from the new line (RobotGenerator.orient)
         vx, vy, vz = bx - ax, by - ay, bz - az
-        dla = sqrt(vx * vx + vy * vy + vz * vz) - l0a
+        dl = sqrt_(vx * vx + vy * vy + vz * vz) - l0
         if vx != 0.0 or vy != 0.0:
-            heading = atan2(vy, vx)
-            heading += _TWO_PI * round((ha - heading) / _TWO_PI)
-            ha = heading
-        gamma_a = sga + (ha - ha0) * _DEG
-        at_a = dist((ax, ay, az), goal_a) < GOAL_REACHED_MM
-        wx, wy, wz = ax - bx, ay - by, az - bz
-        dlb = sqrt(wx * wx + wy * wy + wz * wz) - l0b
-        if wx != 0.0 or wy != 0.0:
-            heading = atan2(wy, wx)
-            heading += _TWO_PI * round((hb - heading) / _TWO_PI)
-            hb = heading
-        gamma_b = sgb + (hb - hb0) * _DEG
-        at_b = dist((bx, by, bz), goal_b) < GOAL_REACHED_MM
+            heading = atan2_(vy, vx)
+            turn = ha - heading
+            ha = heading + 0.0 if -3.0 < turn < 3.0 else heading + two_pi * round_(turn / two_pi)
+            heading = atan2_(ay - by, ax - bx)  # not -vy, -vx: atan2 tells +0.0 from -0.0
+            turn = hb - heading
+            hb = heading + 0.0 if -3.0 < turn < 3.0 else heading + two_pi * round_(turn / two_pi)
+        gamma_a = sga + (ha - ha0) * deg
+        gamma_b = sgb + (hb - hb0) * deg
+        eax, eay, eaz = gax - ax, gay - ay, gaz - az
+        e = eax * eax + eay * eay + eaz * eaz
+        at_a = e < near_sq or (e <= far_sq and dist_((ax, ay, az), goal_a) < goal_mm)
+        ebx, eby, ebz = gbx - bx, gby - by, gbz - bz
+        e = ebx * ebx + eby * eby + ebz * ebz
+        at_b = e < near_sq or (e <= far_sq and dist_((bx, by, bz), goal_b) < goal_mm)
         k += 1
-        done = at_a and at_b and abs(dla) < DISTANCE_SETTLED_MM
-        if not abs(dla) < diverged:  # (also stops on NaN, which no output may carry)
+        done = at_a and at_b and abs(dl) < settled_mm
+        if not abs(dl) < diverged:  # (also stops on NaN, which no output may carry)
             blew_up = True
             break
-        extend((ax, ay, az, gamma_a, bx, by, bz, gamma_b, dla))
+        extend((ax, ay, az, gamma_a, bx, by, bz, gamma_b, dl))
     # write the state back: gen is as if stepped online k - gen.k times
     ga.p, gb.p = (ax, ay, az), (bx, by, bz)
-    ga.i, gb.i, ga._u, gb._u = ia, ib, (uax, uay, uaz), (ubx, uby, ubz)
+    ga.i, gb.i, ga._u, gb._u = ia, ib, (ux, uy, uz), (-ux, -uy, -uz)
     ga._heading, gb._heading, ga.gamma, gb.gamma = ha, hb, gamma_a, gamma_b
-    ga.dl, gb.dl, ga.at_goal, gb.at_goal = dla, dlb, at_a, at_b
+    ga.dl, gb.dl, ga.at_goal, gb.at_goal = dl, dl, at_a, at_b
     gen.k, gen.t = k, k * dt
     gen._sync()
     return blew_up
+
+
+def _online_batch(gen: CoordinatedGenerator, steps: int, diverged: float, rows) -> bool:
+    """:func:`run_batch` by the online step, cycle by cycle."""
+    k_end = gen.k + steps
+    while not gen.done and gen.k < k_end:
+        gen.step()
+        if not abs(gen.dl) < diverged:
+            return True
+        rows.extend((*gen.a, gen.gamma_a, *gen.b, gen.gamma_b, gen.dl))
+    return False
