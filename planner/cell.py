@@ -35,9 +35,12 @@ MAX_CELL_BYTES = 1_000_000
 MAX_NAME_CHARS, MAX_MODEL_CHARS = 200, 64
 #: Longest value echoed in a message (characters): a 1 MB string must not give a 1 MB line.
 ECHO_CHARS = 60
-#: Memory per raw sample (a generator row, its IK, the checks, the CSV text and the plots) and per
-#: point of the densified repair path, bytes; measured (see docs/input-bounds.md).
-BYTES_PER_SAMPLE, BYTES_PER_DENSE_POINT = 2_000, 8_000
+#: Memory per raw sample (a generator row, its IK, the checks, the repair, the CSV text and the
+#: plots) and per point of the densified repair path, bytes; measured (see docs/input-bounds.md):
+#: a plan of the paper cell at 0.1 ms grows its address space by about 2 050 B a raw row at its
+#: peak (the time-optimal reference of the timing stage), so 2 500 leaves a fifth in hand
+#: (tests/planner/test_memory_cap.py checks the estimate against a measured peak).
+BYTES_PER_SAMPLE, BYTES_PER_DENSE_POINT = 2_500, 8_000
 #: Computing time per raw sample and per densified point, s (measured, on one core).
 SECONDS_PER_SAMPLE, SECONDS_PER_DENSE_POINT = 6e-6, 1e-4
 #: Most memory (bytes) and time (s) a cell may ask for; memory also at most half of what the
@@ -594,7 +597,31 @@ def _describe(raw: object) -> str:
 
 
 def available_memory_bytes() -> int:
-    """Memory the machine has free now (MemAvailable of /proc/meminfo, else the free pages)."""
+    """Memory this process may still take: what the machine has free now (MemAvailable of
+    /proc/meminfo, else the free pages), or less where the process runs under an address-space
+    limit (``ulimit -v``, RLIMIT_AS): that limit less the address space it already holds."""
+    free = _machine_free_bytes()
+    room = _address_space_room_bytes()
+    return free if room is None else min(free, room)
+
+
+def _address_space_room_bytes() -> int | None:
+    """RLIMIT_AS less this process's present virtual size (VmSize), or None without a limit."""
+    try:
+        import resource
+
+        limit = resource.getrlimit(resource.RLIMIT_AS)[0]
+        if limit == resource.RLIM_INFINITY or limit < 0:
+            return None
+        with open("/proc/self/statm", "rb") as f:
+            size = int(f.read().split()[0]) * os.sysconf("SC_PAGE_SIZE")
+    except (ImportError, OSError, ValueError, IndexError):
+        return None
+    return max(0, limit - size)
+
+
+def _machine_free_bytes() -> int:
+    """What the machine has free now: MemAvailable of /proc/meminfo, else the free pages."""
     try:
         with open("/proc/meminfo", "rb") as f:
             for line in f.read(64 * 1024).decode("ascii", "replace").splitlines():
@@ -680,9 +707,15 @@ def check_work(cell: Cell) -> None:
         raise reader.fail(
             f"robots.{fastest}.speed" if dense_rules else "max_duration",
             f"the cell asks for {work.samples:,} samples (max_duration {cell.max_duration:g} s / sample_time "
-            f"{cell.sample_time:g} s){dense}: about {work.memory_bytes / 2**30:.1f} GB and "
-            f"{work.seconds:.0f} s of work; expected at most {memory / 2**30:.1f} GB (half of the "
-            f"memory free now, at most {MEMORY_BUDGET_BYTES / 2**30:.0f} GB) and {TIME_BUDGET_S:g} s; {advice}")
+            f"{cell.sample_time:g} s){dense}: about {_bytes_text(work.memory_bytes)} and "
+            f"{work.seconds:.0f} s of work; expected at most {_bytes_text(memory)} (half of the "
+            f"{_bytes_text(available_memory_bytes())} free to this process now, at most "
+            f"{MEMORY_BUDGET_BYTES / 2**30:.0f} GB) and {TIME_BUDGET_S:g} s; {advice}")
+
+
+def _bytes_text(count: float) -> str:
+    """Bytes for a person: GB (2**30) with one decimal from 1 GB up, else whole MB (2**20)."""
+    return f"{count / 2**30:.1f} GB" if count >= 2**30 else f"{count / 2**20:.0f} MB"
 
 
 # --- the controllers' keys: [controllers], robots.X.tool, [robots.X.payload] (planner.controllers) ---

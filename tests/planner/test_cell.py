@@ -522,7 +522,7 @@ def test_a_speed_too_coarse_for_the_sample_time_is_refused(tmp_path):
 
 
 def test_work_over_the_budget_names_the_keys_and_the_numbers(tmp_path):
-    # 900 s at 1e-4 s: 9,000,001 samples at 2 KB each = 16.8 GiB, over any budget (at most 4 GiB)
+    # 900 s at 1e-4 s: 9,000,001 samples at 2.5 KB each = 21.0 GiB, over any budget (at most 4 GiB)
     path = tmp_path / "long.toml"
     path.write_text(SLOW.read_text(encoding="utf-8").replace(
         "sample_time = 0.01", "sample_time = 0.0001\nmax_duration = 900.0"), encoding="utf-8")
@@ -530,7 +530,7 @@ def test_work_over_the_budget_names_the_keys_and_the_numbers(tmp_path):
         load_cell(path)
     message = str(info.value)
     assert ": max_duration: the cell asks for 9,000,001 samples (max_duration 900 s / sample_time 0.0001 s)" in message
-    assert "16.8 GB" in message and "expected at most" in message  # 9,000,001 * 2000 B / 2**30
+    assert "21.0 GB" in message and "expected at most" in message  # 9,000,001 * 2500 B / 2**30
 
 
 # --- goals that change the object's length -----------------------------------------------------
