@@ -374,12 +374,29 @@ def bench_sweep() -> dict:
     return json.loads(done.stdout)
 
 
-def long_cell_child(sample_time: float, slow_down: float) -> dict:
-    """Plan the long paper cell in this (fresh) process: rows, seconds, peak RSS growth.
+#: Plans of the paper cell timed before and after the long plan in its process (per-row ratio),
+#: in a full and in a --quick run.
+PAPER_PLANS_AROUND_LONG, PAPER_PLANS_AROUND_LONG_QUICK = 5, 2
+
+
+def _paper_seconds(cell, count: int) -> list[float]:
+    out = []
+    for _ in range(count):
+        t0 = time.perf_counter()
+        pipeline.plan(cell, repair=True)
+        out.append(time.perf_counter() - t0)
+    return out
+
+
+def long_cell_child(sample_time: float, slow_down: float, paper_plans: int = PAPER_PLANS_AROUND_LONG) -> dict:
+    """Plan the long paper cell in this (fresh) process: rows, seconds, peak RSS growth, and
+    the paper cell's plan time in the same process just before and after it.
 
     Runs in its own process because the peak resident set (ru_maxrss) is a process-wide high-water
     mark: the growth is that peak less the resident set just before the plan (after the imports
-    and a warm-up plan of the paper cell, whose smaller peak the long plan exceeds).
+    and a warm-up plan of the paper cell, whose smaller peak the long plan exceeds). The paper
+    plans around it make the per-row ratio one of the same process and the same minutes: on a
+    shared machine a ratio of runs minutes apart measures the load as much as the code.
     """
     import resource
     import tomllib
@@ -390,7 +407,9 @@ def long_cell_child(sample_time: float, slow_down: float) -> dict:
     for robot in data["robots"].values():
         robot["speed"] = robot["speed"] / slow_down
     cell = parse_cell(data, str(PAPER), "paper-long")
-    pipeline.plan(load_cell(PAPER), repair=True)
+    paper = load_cell(PAPER)
+    paper_rows = int(pipeline.plan(paper, repair=True).raw.trajectory.joints.shape[0])  # also the warm-up
+    paper_s = _paper_seconds(paper, paper_plans)
     gc.collect()
     with open("/proc/self/statm") as f:
         before = int(f.read().split()[1]) * resource.getpagesize()
@@ -398,8 +417,13 @@ def long_cell_child(sample_time: float, slow_down: float) -> dict:
     p = pipeline.plan(cell, repair=True)
     seconds = time.perf_counter() - t0
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # KiB on Linux
-    return {"rows": int(p.raw.trajectory.joints.shape[0]), "seconds": seconds, "peak_growth_bytes": peak - before,
-            "verdict": "go" if p.go else "no-go"}
+    rows, verdict = int(p.raw.trajectory.joints.shape[0]), "go" if p.go else "no-go"
+    del p
+    gc.collect()
+    paper_s += _paper_seconds(paper, paper_plans)
+    paper_us_per_row = statistics.median(paper_s) / paper_rows * 1e6
+    return {"rows": rows, "seconds": seconds, "peak_growth_bytes": peak - before, "verdict": verdict,
+            "paper_us_per_row": paper_us_per_row, "ratio": seconds / rows * 1e6 / paper_us_per_row}
 
 
 def bench_long(quick: bool) -> dict:
@@ -407,7 +431,9 @@ def bench_long(quick: bool) -> dict:
     dt, slow_down = LONG_CELL_QUICK if quick else LONG_CELL
     runs = []
     for _ in range(1 if quick else 3):
-        done = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--long-cell-child", repr(dt), repr(slow_down)],
+        plans = PAPER_PLANS_AROUND_LONG_QUICK if quick else PAPER_PLANS_AROUND_LONG
+        done = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--long-cell-child", repr(dt), repr(slow_down),
+                               str(plans)],
                               cwd=ROOT, capture_output=True, text=True, check=True, timeout=1800)
         runs.append(json.loads(done.stdout))
     rows = runs[0]["rows"]
@@ -417,6 +443,10 @@ def bench_long(quick: bool) -> dict:
                                        verdict=runs[0]["verdict"]),
         "peak_bytes_per_row": _stats([r["peak_growth_bytes"] / r["rows"] for r in runs], rows=rows,
                                      note="peak RSS growth of the plan / its rows"),
+        "long_cell_ratio": _stats([r["ratio"] for r in runs],
+                                  paper_us_per_row=[r["paper_us_per_row"] for r in runs],
+                                  note="per process: the long plan's us a row / the median of the paper plans just "
+                                       "before and after it in the same process"),
     }
 
 
@@ -497,8 +527,7 @@ def run(quick: bool, cold: bool = True, log=lambda s: None) -> dict:
         sweep = bench_sweep()
     log("long cell (fresh processes) ...")
     stats.update(bench_long(quick))
-    paper_us_per_row = stats["check_paper_ms"]["median"] * 1e3 / stats["check_paper_ms"]["raw_rows"]
-    long_ratio = stats["long_cell_us_per_row"]["median"] / paper_us_per_row
+    long_ratio = stats["long_cell_ratio"]["median"]
     if quick:
         notes.append(f"long cell of {stats['long_cell_us_per_row']['rows']} rows, not the 1 M of a full run (--quick)")
     cold_imports = None
@@ -585,10 +614,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     p.add_argument("--quick", action="store_true", help="fast smoke run (fewer, shorter repeats)")
     p.add_argument("--no-cold", action="store_true", help="skip the cold CLI subprocess runs")
-    p.add_argument("--long-cell-child", type=float, nargs=2, help=argparse.SUPPRESS)  # bench_long's own process
+    p.add_argument("--long-cell-child", type=float, nargs=3, help=argparse.SUPPRESS)  # bench_long's own process
     args = p.parse_args(argv)
     if args.long_cell_child is not None:
-        print(json.dumps(long_cell_child(*args.long_cell_child)))
+        dt, slow_down, plans = args.long_cell_child
+        print(json.dumps(long_cell_child(dt, slow_down, int(plans))))
         return 0
     log = (lambda s: print(s, file=sys.stderr, flush=True)) if not args.json else (lambda s: None)
     gc.collect()
