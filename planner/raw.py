@@ -79,9 +79,10 @@ def _checked_run(cell: Cell, tcp: np.ndarray, distance_change: np.ndarray, gen: 
     limits = PairLimits.of(cell.robots["A"].limits, cell.robots["B"].limits)
     violations = check_program(joints, limits, cell.sample_time)
     for i, name in enumerate("AB"):
-        r = cell.robots[name]
-        base = task2base(r.task_in_base, tcp[:, 4 * i: 4 * i + 4])
-        violations += reach_violations(name, r.model.links, base, status[:, i], cell.sample_time)
+        if status[:, i].any():  # the base-frame poses only where some IK failed
+            r = cell.robots[name]
+            base = task2base(r.task_in_base, tcp[:, 4 * i: 4 * i + 4])
+            violations += reach_violations(name, r.model.links, base, status[:, i], cell.sample_time)
     violations += distance_violation(traj.distance_change, cell.distance_tolerance, cell.sample_time)
     violations += clearance_violations(cell.station, joints, cell.sample_time)
     if not gen.done:
