@@ -44,10 +44,11 @@ def binding(uses: dict[Key, np.ndarray]) -> list[dict]:
     top = np.argmax(table, axis=0)
     active = table[top, np.arange(table.shape[1])] >= BINDING_USE
     m = table.shape[1]
-    counts: dict[Key, int] = {}
-    for index, is_active in zip(top.tolist(), active.tolist()):
-        key = keys[index] if is_active else (None, None, "none")
-        counts[key] = counts.get(key, 0) + 1
+    # samples per top key (np.bincount, not a Python loop over the rows), and the idle ones
+    per_key = np.bincount(top[active], minlength=len(keys))
+    counts: dict[Key, int] = {keys[i]: int(n) for i, n in enumerate(per_key.tolist()) if n}
+    if m - int(per_key.sum()):
+        counts[(None, None, "none")] = m - int(per_key.sum())
     entries = [{"robot": r, "joint": j, "kind": kind, "share": round(n / m, 4)}
                for (r, j, kind), n in counts.items()]
     return sorted(entries, key=lambda e: (-e["share"], e["kind"], e["robot"] or "", e["joint"] or 0))
