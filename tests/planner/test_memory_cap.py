@@ -9,6 +9,7 @@ The limit is a real one: the CLI runs in a subprocess with RLIMIT_AS set in pree
 from __future__ import annotations
 
 import json
+import os
 import resource
 import subprocess
 import sys
@@ -45,10 +46,16 @@ def _limited(limit_bytes: int):
     return set_limit
 
 
+#: One BLAS thread in the limited runs: a BLAS library sized for a many-core machine reserves
+#: address space per thread at import, which would count against the limit before any cell is read.
+_ONE_THREAD = {name: "1" for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")}
+
+
 def _check(path, limit_bytes: int | None):
     started = time.monotonic()
     done = subprocess.run([sys.executable, "cli.py", "check", "--quiet", str(path)], cwd=ROOT, capture_output=True,
-                          text=True, timeout=300, preexec_fn=None if limit_bytes is None else _limited(limit_bytes))
+                          text=True, timeout=300, env={**os.environ, **_ONE_THREAD},
+                          preexec_fn=None if limit_bytes is None else _limited(limit_bytes))
     return done, time.monotonic() - started
 
 
