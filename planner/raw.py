@@ -63,10 +63,12 @@ def generate_raw(cell: Cell, progress: Progress | None = None, *, online: bool =
         if progress is not None and time.monotonic() > next_report:
             progress(f"{cell.name}: generator at t = {gen.t:.1f} s of at most {cell.max_duration:g} s")
             next_report = time.monotonic() + PROGRESS_PERIOD_S
+    # The trajectory's TCP and distance columns are views of the generator's own row buffer
+    # (72 bytes a row, grown in place): no copy of a whole long run is made.
     table = np.frombuffer(rows).reshape(-1, 9)
-    tcp = table[:, :8].copy()
+    tcp = table[:, :8]
     tcp[:, 4:7] -= cell.b_in_a  # B in ZB
-    return _checked_run(cell, tcp, table[:, 8].copy(), gen, diverged_at)
+    return _checked_run(cell, tcp, table[:, 8], gen, diverged_at)
 
 
 def _checked_run(cell: Cell, tcp: np.ndarray, distance_change: np.ndarray, gen: CoordinatedGenerator,
@@ -77,9 +79,10 @@ def _checked_run(cell: Cell, tcp: np.ndarray, distance_change: np.ndarray, gen: 
     limits = PairLimits.of(cell.robots["A"].limits, cell.robots["B"].limits)
     violations = check_program(joints, limits, cell.sample_time)
     for i, name in enumerate("AB"):
-        r = cell.robots[name]
-        base = task2base(r.task_in_base, tcp[:, 4 * i: 4 * i + 4])
-        violations += reach_violations(name, r.model.links, base, status[:, i], cell.sample_time)
+        if status[:, i].any():  # the base-frame poses only where some IK failed
+            r = cell.robots[name]
+            base = task2base(r.task_in_base, tcp[:, 4 * i: 4 * i + 4])
+            violations += reach_violations(name, r.model.links, base, status[:, i], cell.sample_time)
     violations += distance_violation(traj.distance_change, cell.distance_tolerance, cell.sample_time)
     violations += clearance_violations(cell.station, joints, cell.sample_time)
     if not gen.done:
