@@ -2,7 +2,7 @@
 
 toppra has no jerk constraint (an open feature request upstream), so the path parameter s is given
 a jerk-limited profile in these steps, on a C2 interpolant (the TOPP-RA solver is retime's own,
-:func:`planner.repair.retime.reachability`):
+:func:`planner.repair.topp.reachability`):
 
 0. Stops: the path is cut into pieces, each timed from rest to rest, at the bottom of every deep
    dip of a first jerk-budgeted TOPP-RA profile of the whole path (:func:`_stops`). These are
@@ -16,7 +16,7 @@ a jerk-limited profile in these steps, on a C2 interpolant (the TOPP-RA solver i
    acceleration, i.e. unbounded jerk at any period). The spline rings a little at corners; the
    bounds below are taken from the spline's own exact derivatives per piece, so the ringing is
    paid for in speed, not in limit overshoot; a piece never has a corner one sample from its end.
-2. A TOPP-RA profile (``retime.topp``, constant sddot per interval) with the jerk limit shared
+2. A TOPP-RA profile (:func:`planner.repair.topp.topp`, constant sddot per interval) with the jerk limit shared
    over the three terms of  q''' (t) = P' sdddot + 3 P'' sdot sddot + P''' sdot^3 :
    P''' sdot^3 <= k3 J caps x = sdot^2; 3 P'' sdot sddot <= k2 J and P' sdddot <= k1 J (with the
    smoothing below, |sdddot| <= |sddot|max / W from rest) cap |sddot| per interval
@@ -54,7 +54,10 @@ from limits.checks import exceeds_share, finite_differences
 from limits.tolerances import MIN_WINDOW_SAMPLES, STEP_COUNT_SLACK, U_CAP_MAX
 from planner.cell import MAX_SAMPLES
 from planner.repair import retime as rt
+from planner.repair.arguments import check_limit, check_pace, check_path, check_positive
+from planner.repair.grid import interval_bounds, path_knots
 from planner.repair.retime import Retimed
+from planner.repair.topp import topp, velocity_xcap
 from planner.types import Status
 
 #: Smoothing window as a multiple of the longest joint acceleration/jerk time a/J (s/s).
@@ -149,15 +152,15 @@ def jerk_limited(path_deg, grid_s, velocity_deg_s, acceleration_deg_s2, jerk_deg
     a jerk of +inf means no jerk limit on that joint (a cell may set jerk for one robot only).
     sample_time_s: output period (s); pace: cap on ds/dt. Returns retime.Retimed.
     """
-    path, grid = rt.check_path(path_deg, grid_s)
-    scale = rt.check_positive("limit_scale", limit_scale)
-    vel = rt.check_limit("velocity_deg_s", velocity_deg_s) * scale
-    acc = rt.check_limit("acceleration_deg_s2", acceleration_deg_s2) * scale
+    path, grid = check_path(path_deg, grid_s)
+    scale = check_positive("limit_scale", limit_scale)
+    vel = check_limit("velocity_deg_s", velocity_deg_s) * scale
+    acc = check_limit("acceleration_deg_s2", acceleration_deg_s2) * scale
     unlimited = np.isposinf(np.asarray(jerk_deg_s3, dtype=np.float64))
-    jerk = rt.check_limit("jerk_deg_s3", np.where(unlimited, 1.0, jerk_deg_s3))
+    jerk = check_limit("jerk_deg_s3", np.where(unlimited, 1.0, jerk_deg_s3))
     jerk = np.where(unlimited, np.inf, jerk) * scale
-    dt = rt.check_positive("sample_time_s", sample_time_s)
-    pace = rt.check_pace(pace, grid.shape[0] - 1)
+    dt = check_positive("sample_time_s", sample_time_s)
+    pace = check_pace(pace, grid.shape[0] - 1)
     if np.all(path == path[0]):
         return rt.single_row(path, grid)
 
@@ -173,9 +176,8 @@ def jerk_limited(path_deg, grid_s, velocity_deg_s, acceleration_deg_s2, jerk_deg
 def _profile_of(path, grid, pace, vel, acc):
     """The C2 spline of a path and its TOPP-RA grid: (pp, ss (G+1,), bounds, knots)."""
     pp = _spline_path(path, grid)
-    seg = dict(rt.segment_bounds(pp), pace=pace)
-    knots = rt.path_knots(seg, grid, vel, acc)
-    return pp, grid[knots], rt.interval_bounds(seg, knots), knots
+    knots = path_knots(pp, pace, grid, vel, acc)
+    return pp, grid[knots], interval_bounds(pp, pace, knots), knots
 
 
 def _stops(path, grid, pace, vel, acc, jerk) -> np.ndarray:
@@ -193,7 +195,7 @@ def _stops(path, grid, pace, vel, acc, jerk) -> np.ndarray:
     window = _WINDOW_FACTOR * float(np.max(acc / jerk))
     f = np.full(ss.shape[0] - 1, _LIMIT_MARGIN)
     xcap, u_cap = _caps(bounds, vel, jerk, f, window)
-    status, x, _ = rt.topp(ss, bounds, acc, xcap, scale=f, ubound=u_cap, rest_rows=True)
+    status, x, _ = topp(ss, bounds, acc, xcap, scale=f, ubound=u_cap, rest_rows=True)
     ends = np.array([0, grid.shape[0] - 1])
     if status != "ok":  # the pieces' own timing reports it
         return ends
@@ -357,7 +359,7 @@ def _caps(bounds, vel, jerk, f, window):
     jl = jerk * f[:, None]
     with np.errstate(divide="ignore", over="ignore"):
         x_jerk = np.min((jl * _JERK_SHARE[2] / bounds["ddd_abs"]) ** (2 / 3), axis=1)
-        xcap = np.minimum(rt.velocity_xcap(bounds, vel * f[:, None]), x_jerk)
+        xcap = np.minimum(velocity_xcap(bounds, vel * f[:, None]), x_jerk)
         sd_cap = np.sqrt(xcap)
         u_cap = np.minimum(np.min(jl * window * _JERK_SHARE[0] / d_abs, axis=1),
                            np.min(jl * _JERK_SHARE[1] / 3 / (dd_abs * sd_cap[:, None]), axis=1))
@@ -368,7 +370,7 @@ def _profile_time(ss, bounds, vel, acc, jerk, window) -> float:
     """Duration (s) of the TOPP-RA profile under the jerk budget, before smoothing; inf if none."""
     f = np.full(ss.shape[0] - 1, _LIMIT_MARGIN)
     xcap, u_cap = _caps(bounds, vel, jerk, f, window)
-    status, x, _ = rt.topp(ss, bounds, acc, xcap, scale=f, ubound=u_cap, rest_rows=True)
+    status, x, _ = topp(ss, bounds, acc, xcap, scale=f, ubound=u_cap, rest_rows=True)
     return float(rt.const_accel_times(ss, x)[-1]) if status == "ok" else math.inf
 
 
@@ -386,7 +388,7 @@ def _timed_with_window(pp, path, ss, bounds, vel, acc, jerk, dt, window, budget,
         budget[0] -= 1
         f = local * _LIMIT_MARGIN
         xcap, u_cap = _caps(bounds, vel, jerk, f, window)
-        status, x, msg = rt.topp(ss, bounds, acc, xcap, scale=f, ubound=u_cap, rest_rows=True)
+        status, x, msg = topp(ss, bounds, acc, xcap, scale=f, ubound=u_cap, rest_rows=True)
         if status != "ok":
             return rt.failed(status, msg)
         ts = rt.const_accel_times(ss, x)

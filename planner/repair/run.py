@@ -130,7 +130,10 @@ def _timed(cell: Cell, raw: RawRun, warnings, repairs: list[Repair], joints: np.
     has_jerk = limits.has_jerk
     kind = RepairKind.JERK if has_jerk else RepairKind.RETIME
     raw_duration = raw.trajectory.duration_s
-    optimal = retime_mod.optimal_duration(joints, grid, limits.velocity, limits.acceleration, pace=pace)
+    # one interpolant for the reference and every re-timing of the path (the jerk timing has its own)
+    shared = retime_mod.path_interpolant(joints, grid)
+    optimal = retime_mod.optimal_duration(joints, grid, limits.velocity, limits.acceleration, pace=pace,
+                                          path=shared)
     last: list[Violation] = []
     failure = ""
     for scale in LIMIT_SCALES:
@@ -141,7 +144,7 @@ def _timed(cell: Cell, raw: RawRun, warnings, repairs: list[Repair], joints: np.
                                  limit_scale=scale, pace=pace)
         else:
             timed = retime_mod.retime(joints, grid, limits.velocity, limits.acceleration, dt,
-                                      limit_scale=scale, pace=pace)
+                                      limit_scale=scale, pace=pace, path=shared)
         if timed.status != Status.OK:
             failure = timed.message
             if timed.status == Status.INFEASIBLE:  # no timing of this path exists: tighter limits won't help
