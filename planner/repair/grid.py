@@ -19,6 +19,7 @@ import numpy as np
 
 from limits.tolerances import X_CAP_MAX
 from planner.repair.path import BLOCK, blocks, piece_bounds
+from planner.repair.reduce import row_min
 
 #: Target grid size, spread in estimated program time: a few ms of program per interval on a
 #: brisk cell, so the interval-wide bounds cost little duration near corners.
@@ -29,26 +30,57 @@ _MAX_STRIDE = 64
 _REFINE_RATIO = 0.5
 #: Grid intervals at either end refined to every raw sample (the start and stop ramps).
 _END_INTERVALS = 3
+#: Pieces up to which a path keeps its per-piece bounds between the grid placement and the
+#: interval bounds (at most 42 MB; the paper cell has 23 280).
+_KEEP_PIECES = 131072
 #: Which way each bound reduces over the pieces of an interval.
 _REDUCE = {"d_lo": np.minimum, "d_hi": np.maximum, "dd_lo": np.minimum, "dd_hi": np.maximum,
            "ddd_abs": np.maximum}
 
 
-def piece_xcap(pp, pace: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray) -> np.ndarray:
+class PieceBounds:
+    """The exact bounds of P', P'', |P'''| on every piece of an interpolant pp (a CubicPath or a
+    PPoly; N breakpoints, raw s), for any range of pieces (:func:`planner.repair.path.piece_bounds`).
+
+    A path of up to ``_KEEP_PIECES`` pieces keeps them, formed once, for the grid placement
+    and the interval bounds; a longer one forms them again per block where asked (they are
+    320 bytes per piece).
+    """
+
+    def __init__(self, pp):
+        self.pp = pp
+        self.n = pp.x.shape[0] - 1
+        self._all = None
+        if self.n <= _KEEP_PIECES:
+            parts = [piece_bounds(pp, lo, hi) for lo, hi in blocks(self.n)]
+            self._all = {key: np.concatenate([part[key] for part in parts]) for key in _REDUCE}
+
+    def block(self, lo: int, hi: int) -> dict[str, np.ndarray]:
+        """Bounds of pieces lo..hi-1, (hi - lo, 8) each."""
+        if self._all is None:
+            return piece_bounds(self.pp, lo, hi)
+        return {key: arr[lo:hi] for key, arr in self._all.items()}
+
+    def blocks(self):
+        """(lo, hi) of the blocks that cover the pieces, in order."""
+        return blocks(self.n, self.n if self._all is not None else BLOCK)
+
+
+def piece_xcap(pieces: PieceBounds, pace: np.ndarray, velocity: np.ndarray,
+               acceleration: np.ndarray) -> np.ndarray:
     """(N-1,) cap on x = sdot^2 per raw piece from P' alone, P'' alone and the pace cap.
 
-    pp: the path interpolant (N breakpoints, raw s); pace (N-1,) raw s per s; velocity (8,)
-    deg/s, acceleration (8,) deg/s^2. Not a constraint (the solver gets the exact rows): a local
-    estimate of how fast the program may cross each piece, used to place the grid where the
-    program spends its time.
+    pace (N-1,) raw s per s; velocity (8,) deg/s, acceleration (8,) deg/s^2. Not a constraint
+    (the solver gets the exact rows): a local estimate of how fast the program may cross each
+    piece, used to place the grid where the program spends its time.
     """
-    cap = np.empty(pp.x.shape[0] - 1)
-    for lo, hi in blocks(cap.shape[0]):
-        seg = piece_bounds(pp, lo, hi)
+    cap = np.empty(pieces.n)
+    for lo, hi in pieces.blocks():
+        seg = pieces.block(lo, hi)
         dd = np.maximum(np.abs(seg["dd_lo"]), np.abs(seg["dd_hi"]))
         d = np.maximum(np.abs(seg["d_lo"]), np.abs(seg["d_hi"]))
         with np.errstate(divide="ignore", over="ignore"):
-            cap[lo:hi] = np.minimum(np.min(acceleration / dd, axis=1), np.min((velocity / d) ** 2, axis=1))
+            cap[lo:hi] = np.minimum(row_min(acceleration / dd), row_min((velocity / d) ** 2))
     return np.minimum(cap, pace ** 2)
 
 
@@ -92,27 +124,27 @@ def refine_knots(cap: np.ndarray, knots: np.ndarray) -> np.ndarray:
     return np.union1d(knots, np.concatenate(extra))
 
 
-def path_knots(pp, pace: np.ndarray, grid: np.ndarray, velocity: np.ndarray,
+def path_knots(pieces: PieceBounds, pace: np.ndarray, grid: np.ndarray, velocity: np.ndarray,
                acceleration: np.ndarray) -> np.ndarray:
     """The timing grid of a path on grid (N,) raw s: knot indices, spread in estimated program
     time, refined at sharp changes. The estimate of each piece is its raw time over its local
     sdot cap (which the pace cap, at most PACE_MAX, keeps finite)."""
-    cap = piece_xcap(pp, pace, velocity, acceleration)
+    cap = piece_xcap(pieces, pace, velocity, acceleration)
     knots = topp_knots(grid.shape[0], piece_time=np.diff(grid) / np.sqrt(cap))
     return refine_knots(np.minimum(cap, X_CAP_MAX), knots)
 
 
-def interval_bounds(pp, pace: np.ndarray, knots: np.ndarray) -> dict[str, np.ndarray]:
+def interval_bounds(pieces: PieceBounds, pace: np.ndarray, knots: np.ndarray) -> dict[str, np.ndarray]:
     """Bounds of P', P'', |P'''| (d_lo, d_hi, dd_lo, dd_hi, ddd_abs) and the pace cap over each
     grid interval [knots[i], knots[i+1]]: (G, 8) each, pace (G,)."""
     starts = knots[:-1]
-    n_int, n_pieces = starts.shape[0], pp.x.shape[0] - 1
+    n_int, n_pieces = starts.shape[0], pieces.n
     parts: dict[str, list[np.ndarray]] = {key: [] for key in _REDUCE}
     i = 0
     while i < n_int:  # blocks of whole intervals, about BLOCK pieces each
         j = max(i + 1, int(np.searchsorted(starts, starts[i] + BLOCK, side="left")))
         lo, hi = int(starts[i]), (int(starts[j]) if j < n_int else n_pieces)
-        for key, arr in piece_bounds(pp, lo, hi).items():
+        for key, arr in pieces.block(lo, hi).items():
             parts[key].append(_REDUCE[key].reduceat(arr, starts[i:j] - lo, axis=0))
         i = j
     out = {key: np.concatenate(arrs) for key, arrs in parts.items()}

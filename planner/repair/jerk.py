@@ -55,7 +55,7 @@ from limits.tolerances import MIN_WINDOW_SAMPLES, STEP_COUNT_SLACK, U_CAP_MAX
 from planner.cell import MAX_SAMPLES
 from planner.repair import retime as rt
 from planner.repair.arguments import check_limit, check_pace, check_path, check_positive
-from planner.repair.grid import interval_bounds, path_knots
+from planner.repair.grid import PieceBounds, interval_bounds, path_knots
 from planner.repair.retime import Retimed
 from planner.repair.topp import topp, velocity_xcap
 from planner.types import Status
@@ -176,8 +176,9 @@ def jerk_limited(path_deg, grid_s, velocity_deg_s, acceleration_deg_s2, jerk_deg
 def _profile_of(path, grid, pace, vel, acc):
     """The C2 spline of a path and its TOPP-RA grid: (pp, ss (G+1,), bounds, knots)."""
     pp = _spline_path(path, grid)
-    knots = path_knots(pp, pace, grid, vel, acc)
-    return pp, grid[knots], interval_bounds(pp, pace, knots), knots
+    pieces = PieceBounds(pp)
+    knots = path_knots(pieces, pace, grid, vel, acc)
+    return pp, grid[knots], interval_bounds(pieces, pace, knots), knots
 
 
 def _stops(path, grid, pace, vel, acc, jerk) -> np.ndarray:

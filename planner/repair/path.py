@@ -24,8 +24,9 @@ from dataclasses import dataclass
 import numpy as np
 
 #: Pieces (or samples) per block of the vectorised passes over a path: a block's temporaries, a
-#: few (BLOCK, 8) float64, stay in the cache and no full-length temporary is built.
-BLOCK = 16384
+#: few (BLOCK, 8) float64, stay in the cache (twice as fast as 16 k on the paper cell's 23 k
+#: pieces) and no full-length temporary is built.
+BLOCK = 2048
 
 
 def blocks(n: int, size: int = BLOCK):

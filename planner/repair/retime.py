@@ -40,7 +40,7 @@ from limits.tolerances import STEP_COUNT_SLACK
 from planner.cell import MAX_SAMPLES
 from planner.repair.arguments import (N_JOINTS, check_interpolant, check_limit, check_pace,
                                       check_path, check_positive)
-from planner.repair.grid import interval_bounds, path_knots
+from planner.repair.grid import PieceBounds, interval_bounds, path_knots
 from planner.repair.optimal import optimal_duration  # noqa: F401  (the reference route, re-exported)
 from planner.repair.path import CubicPath, pchip_path
 from planner.repair.topp import topp, velocity_xcap
@@ -170,8 +170,9 @@ def retime(path_deg, grid_s, velocity_deg_s, acceleration_deg_s2, sample_time_s,
     if np.all(path_arr == path_arr[0]):
         return single_row(path_arr, grid)
     pp = pchip_path(path_arr, grid) if path is None else check_interpolant(path, path_arr, grid)
-    knots = path_knots(pp, pace, grid, vel, acc)
-    return _timed_on_grid(pp, path_arr, grid[knots], interval_bounds(pp, pace, knots), vel, acc, dt)
+    pieces = PieceBounds(pp)
+    knots = path_knots(pieces, pace, grid, vel, acc)
+    return _timed_on_grid(pp, path_arr, grid[knots], interval_bounds(pieces, pace, knots), vel, acc, dt)
 
 
 def _timed_on_grid(pp, path, ss, bounds, vel, acc, dt) -> Retimed:
