@@ -35,14 +35,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from limits.checks import exceeds, peak_rates
+from limits.checks import exceeds, finite_differences
 from limits.tolerances import STEP_COUNT_SLACK
 from planner.cell import MAX_SAMPLES
 from planner.repair.arguments import (N_JOINTS, check_interpolant, check_limit, check_pace,
                                       check_path, check_positive)
 from planner.repair.grid import PieceBounds, interval_bounds, path_knots
 from planner.repair.optimal import optimal_duration  # noqa: F401  (the reference route, re-exported)
-from planner.repair.path import CubicPath, pchip_path
+from planner.repair.path import CubicPath, blocks, pchip_path
 from planner.repair.topp import topp, velocity_xcap
 from planner.types import Status
 
@@ -52,6 +52,8 @@ _LIMIT_MARGIN = 0.995
 #: Tightening factor and count when the finite-difference re-check of the program still fails.
 _RETRY_FACTOR = 0.98
 _RETRIES = 3
+#: Program rows per block of the finite-difference re-check.
+_PEAK_BLOCK = 8192
 
 
 @dataclass(frozen=True)
@@ -111,7 +113,7 @@ def sample_rows(pp, s: np.ndarray, path: np.ndarray) -> tuple[np.ndarray, np.nda
 
 def first_violation(rows, dt, velocity, acceleration, jerk=None) -> str:
     """'' if the program meets the limits by finite differences, else a description."""
-    pv, pa, pj = peak_rates(rows, dt)
+    pv, pa, pj = program_peaks(rows, dt)
     tests = [("velocity", pv, velocity), ("acceleration", pa, acceleration)]
     if jerk is not None:
         tests.append(("jerk", pj, jerk))
@@ -120,6 +122,25 @@ def first_violation(rows, dt, velocity, acceleration, jerk=None) -> str:
             j = int(np.argmax(peak / limit))
             return f"{kind} of {'AB'[j // 4]}.jt{j % 4 + 1}: {peak[j]:.6g} > {limit[j]:.6g}"
     return ""
+
+
+def program_peaks(rows: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Peak |velocity|, |acceleration|, |jerk| per joint (8,) of program rows (M, 8) deg at period
+    dt s, rest before and after: the checker's own differences (limits.checks.finite_differences),
+    taken on blocks of rows so that no full-length difference array is held.
+
+    The difference at time t uses rows t-3..t; a block of times [lo, hi) is differenced on rows
+    lo-3..hi-1 (the checker's padding then is the real rest only at the program's two ends,
+    which is why only the times whose rows lie inside the block are kept).
+    """
+    m = rows.shape[0]
+    peaks = [np.zeros(rows.shape[1]) for _ in range(3)]
+    for lo, hi in blocks(m, _PEAK_BLOCK):
+        first = max(lo - 3, 0)
+        end = hi + 3 if hi == m else hi                    # the rest after the last row
+        for peak, diff in zip(peaks, finite_differences(rows[first:hi], dt)):
+            np.maximum(peak, np.abs(diff[lo - first:end - first]).max(axis=0), out=peak)
+    return peaks[0], peaks[1], peaks[2]
 
 
 def single_row(path: np.ndarray, grid: np.ndarray) -> Retimed:
