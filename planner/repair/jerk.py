@@ -316,6 +316,32 @@ def _timed_piece(path, grid, pace, vel, acc, jerk, dt) -> Retimed:
     return search.best if search.best is not None else search.failure
 
 
+def _tightening(ss, x, ts, window, dt, bad, over) -> np.ndarray:
+    """Factors (G,) on the limits of the grid intervals ss (G+1,) raw s that the failing
+    program rows ``bad`` (their row indices at period dt s, each ``over`` its limit by that
+    ratio) depend on: s over their window (s) and the 3-row difference stencil, on the profile
+    x (G+1,) with grid times ts (G+1,) s."""
+    n_int = ss.shape[0] - 1
+    t_bad = bad * dt
+    s_lo, _, _ = rt.const_accel_eval(ss, x, ts, np.clip(t_bad - window - 3 * dt, 0, ts[-1]))
+    s_hi, _, _ = rt.const_accel_eval(ss, x, ts, np.clip(t_bad + 3 * dt, 0, ts[-1]))
+    i_lo = np.clip(np.searchsorted(ss, s_lo, side="right") - 2, 0, n_int - 1)
+    i_hi = np.clip(np.searchsorted(ss, s_hi, side="left") + 1, 0, n_int)
+    # each interval scaled by what its worst failing sample needs (the jerk of the profile
+    # scales about linearly with the limits given), in a few steps from _TIGHTEN up
+    need = np.clip(_TIGHTEN_AIM / over, _TIGHTEN, _TIGHTEN_LEAST)
+    factor = np.ones(n_int)
+    for level in _TIGHTEN_LEVELS:
+        take = need <= level
+        if not take.any():
+            continue
+        hit = np.zeros(n_int + 1, dtype=int)
+        np.add.at(hit, i_lo[take], 1)
+        np.add.at(hit, i_hi[take], -1)
+        factor = np.where(np.cumsum(hit)[:-1] > 0, np.minimum(factor, level), factor)
+    return factor
+
+
 class _WindowSearch:
     """Branch and bound over smoothing windows: the untightened profile's T + W bounds a
     window's program from below (tightening only lowers caps, and the sampled duration is T + W
@@ -406,25 +432,7 @@ def _timed_with_window(pp, path, ss, bounds, vel, acc, jerk, dt, window, budget,
             return Retimed(Status.OK, rows, s, duration,
                            f"{msg}; window {w:.4f} s; {len(ss)} grid points{note}")
         problem = rt.first_violation(rows, dt, vel, acc, jerk)
-        # the failing samples depend on s over their window and the 3-row difference stencil
-        t_bad = bad * dt
-        s_lo, _, _ = rt.const_accel_eval(ss, x, ts, np.clip(t_bad - w - 3 * dt, 0, ts[-1]))
-        s_hi, _, _ = rt.const_accel_eval(ss, x, ts, np.clip(t_bad + 3 * dt, 0, ts[-1]))
-        i_lo = np.clip(np.searchsorted(ss, s_lo, side="right") - 2, 0, local.size - 1)
-        i_hi = np.clip(np.searchsorted(ss, s_hi, side="left") + 1, 0, local.size)
-        # each interval scaled by what its worst failing sample needs (the jerk of the profile
-        # scales about linearly with the limits given), in a few steps from _TIGHTEN up
-        need = np.clip(_TIGHTEN_AIM / over, _TIGHTEN, _TIGHTEN_LEAST)
-        factor = np.ones(local.size)
-        for level in _TIGHTEN_LEVELS:
-            take = need <= level
-            if not take.any():
-                continue
-            hit = np.zeros(local.size + 1, dtype=int)
-            np.add.at(hit, i_lo[take], 1)
-            np.add.at(hit, i_hi[take], -1)
-            factor = np.where(np.cumsum(hit)[:-1] > 0, np.minimum(factor, level), factor)
-        local = local * factor
+        local = local * _tightening(ss, x, ts, w, dt, bad, over)
     return rt.failed(Status.FAILED, f"sampled program still breaks a limit after {_TRIES} "
                                 f"tightenings: {problem}")
 
