@@ -29,9 +29,11 @@ from planner.repair.recursion import anchored_recursion
 _STILL_SLOPE = 1e-12
 #: Bisection steps of the acceleration cap on x: 2^-60 of the velocity cap, below round-off.
 _BISECTIONS = 60
-#: Samples per block of lines: the paper cell's whole path is one block, and a block's few
-#: (block, 16) float64 temporaries stay far below the memory of a long cell's path.
+#: Samples per block of lines: a block's few (16, block) float64 temporaries stay in the cache.
 _LINE_BLOCK = 4096
+#: Samples up to which a path keeps every block of lines for both passes (at most ~26 MB; the
+#: paper cell has 23 281).
+_KEEP_SAMPLES = 65536
 #: Samples per block of lines formed for the steps off the caps.
 _STEP_BLOCK = 2048
 
@@ -85,16 +87,17 @@ class _SampleLines:
     and still_cap, the cap on x of the joints that do not move there. Arrays are (16, samples),
     so the reductions over the pairs run along the long axis (a tenth of the cost of (samples, 16)).
 
-    The last block formed is kept: a path of up to ``_LINE_BLOCK`` samples is one block, formed
-    once for both passes; a longer one is formed again for the forward pass, block by block,
-    rather than held whole (256 bytes per sample).
+    A path of up to ``_KEEP_SAMPLES`` samples keeps its blocks, formed once for both passes; a
+    longer one keeps only the last and forms the others again for the forward pass, rather than
+    holding about 400 bytes per sample.
     """
 
     def __init__(self, pp: CubicPath, acceleration: np.ndarray):
         self.pp = pp
         self.n = pp.x.shape[0]
         self.lim = acceleration[:, None]
-        self._bulk = (0, 0, None)
+        self._kept: dict[tuple[int, int], tuple] = {}
+        self._keep_all = self.n <= _KEEP_SAMPLES
         self._step = (0, 0, None)
 
     def blocks(self):
@@ -104,13 +107,15 @@ class _SampleLines:
     def block(self, lo: int, hi: int):
         """(up_a, lo_a, slope) (16, hi - lo) each, still_cap (hi - lo,) and P' (8, hi - lo) of
         samples lo..hi-1."""
-        if self._bulk[:2] != (lo, hi):
-            self._bulk = (lo, hi, self._lines(lo, hi))
-        return self._bulk[2]
+        if (lo, hi) not in self._kept:
+            if not self._keep_all:
+                self._kept.clear()
+            self._kept[lo, hi] = self._lines(lo, hi)
+        return self._kept[lo, hi]
 
     def row(self, k: int):
         """(up_a, lo_a, slope) (16,) each of sample k (the steps off the caps), from a kept block."""
-        for lo, hi, lines in (self._bulk, self._step):
+        for (lo, hi), lines in [*self._kept.items(), (self._step[:2], self._step[2])]:
             if lo <= k < hi:
                 return lines[0][:, k - lo], lines[1][:, k - lo], lines[2][:, k - lo]
         lo = k - k % _STEP_BLOCK

@@ -100,12 +100,14 @@ def test_piece_bounds_enclose_the_sampled_derivatives_and_blocks_change_nothing(
 
 def test_optimal_duration_in_small_blocks_is_the_same_number(corner, monkeypatch):
     """Blocks of 64 samples for the lines and 16 for the steps (block edges inside the ramps
-    at every corner) give the same float as one block for the whole path."""
+    at every corner), kept or formed again, give the same float as one block for the path."""
     path, grid = corner
     monkeypatch.setattr(optimal_mod, "_LINE_BLOCK", 1 << 20)
     whole = optimal_duration(path, grid, VEL, ACC)
     monkeypatch.setattr(optimal_mod, "_LINE_BLOCK", 64)
     monkeypatch.setattr(optimal_mod, "_STEP_BLOCK", 16)
+    assert optimal_duration(path, grid, VEL, ACC) == whole
+    monkeypatch.setattr(optimal_mod, "_KEEP_SAMPLES", 0)           # blocks formed again, not kept
     assert optimal_duration(path, grid, VEL, ACC) == whole
     # each vertex a full stop at 100 deg/s raw pace and 400 deg/s^2: at least 1.768 s
     assert 1.768 <= whole < 1.9
