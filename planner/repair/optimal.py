@@ -9,9 +9,10 @@ acceleration cap (the largest x where some sddot still fits, found by bisection)
 pass at maximum deceleration from rest at the end, a forward pass at maximum acceleration from
 rest at the start clipped by it, and the duration is the sum of 2 ds / (sdot_k + sdot_k+1).
 
-Cost: the lines of every sample are formed per block of samples, twice (the MVC, then the
-forward pass's acceleration on the backward curve), never held for the whole path; the passes
-step one by one only off their caps (:func:`planner.repair.recursion.anchored_recursion`).
+Cost: the lines of every sample are formed per block of samples, in a (16, samples) layout;
+a path of up to ``_KEEP_SAMPLES`` samples keeps them for both passes, a longer one forms them
+again for the forward pass instead of holding them whole. The passes step one by one only off
+their caps (:func:`planner.repair.recursion.anchored_recursion`): 15 steps on the paper cell.
 """
 
 from __future__ import annotations

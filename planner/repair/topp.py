@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from planner.repair.recursion import anchored_recursion
+from planner.repair.reduce import row_max, row_min
 from planner.types import Status
 
 #: Joints in a program row: A.jt1..jt4, B.jt1..jt4.
@@ -25,6 +26,9 @@ N_JOINTS = 8
 #: Grid intervals per block of the exact stage LPs (block x rows^2 floats: 32 keeps them in the
 #: cache, 1.5x faster than 128 on the paper cell).
 _LP_BLOCK = 32
+#: 16 unit round-offs: the clearance of the stage's lines beyond which they cannot cross below
+#: the cap in floating point (see _static_cap; 4 would do).
+_CLEAR = 16 * np.finfo(np.float64).eps / 2
 #: Floor of a |sddot| cap before it is inverted into a constraint row (a cap of 0 stays finite).
 _U_CAP_FLOOR = 1e-300
 
@@ -103,7 +107,7 @@ def reachability(ss: np.ndarray, alpha: np.ndarray, beta: np.ndarray, xcap_pts: 
     half = 1.0 / (2.0 * np.diff(ss))                       # (G,): u = (x_next - x) * half
     cu, mu, cl, ml, flat = _stage_lines(alpha, beta, half)
     xs = np.minimum(xcap_pts[:-1], flat)                    # (G,) caps at interval starts
-    x_static = np.minimum(xs, _least_crossing(cu, mu, cl, ml))
+    x_static = _static_cap(xs, cu, mu, cl, ml)
     upper = _controllable(x_static, cl, ml, half)
     bad = np.flatnonzero(~(upper[:-1] >= 0.0))             # NaN too
     if bad.size:  # the backward pass meets it first at the largest index
@@ -187,6 +191,28 @@ def _gather(mask: np.ndarray, c: np.ndarray, m: np.ndarray, absent: float):
     keep = np.take_along_axis(mask, order, axis=1)
     return (np.where(keep, np.take_along_axis(c, order, axis=1), absent),
             np.where(keep, np.take_along_axis(m, order, axis=1), 0.0))
+
+
+def _static_cap(xs, cu, mu, cl, ml) -> np.ndarray:
+    """min(xs, least crossing of the stage's lines) (G,), the crossings formed only where they may
+    fall below xs (near corners, where the acceleration limits bind before the caps).
+
+    Elsewhere every upper line clears every lower line at xs by more than round-off: with
+    U = min(c_u + m_u xs), L = max(c_l + m_l xs) and S the largest |c| + |m| xs of either kind,
+    U - L > 16 u S (u the unit round-off) makes every computed crossing (c_u - c_l) / (m_l - m_u)
+    with m_l > m_u at least xs (an error bound of the two subtractions and the evaluation at xs
+    is 4 u S), so min(xs, crossing) is xs: the same number the full computation gives.
+    """
+    x = xs[:, None]
+    with np.errstate(invalid="ignore", over="ignore"):
+        gap = row_min(cu + mu * x) - row_max(cl + ml * x)
+        size = (row_max(np.where(np.isfinite(cu), np.abs(cu) + np.abs(mu) * x, 0.0))
+                + row_max(np.where(np.isfinite(cl), np.abs(cl) + np.abs(ml) * x, 0.0)))
+        clear = gap > _CLEAR * size
+    out = xs.copy()
+    near = np.flatnonzero(~clear)
+    out[near] = np.minimum(xs[near], _least_crossing(cu[near], mu[near], cl[near], ml[near]))
+    return out
 
 
 def _least_crossing(cu, mu, cl, ml) -> np.ndarray:

@@ -186,3 +186,33 @@ def test_the_timing_stages_hold_a_few_arrays_per_sample(long_path):
     rows = timed.joints_deg.shape[0]
     assert peak_opt / n <= 120, peak_opt / n             # ~10 float64 per sample
     assert peak_ret / n <= 40 + 90 * rows / n, (peak_ret / n, rows / n)   # rows (72 B) and a little
+
+
+# --- the stage LPs: crossings formed only near the caps --------------------------------------------
+
+
+def test_static_cap_skips_only_where_no_crossing_can_fall_below_the_cap(monkeypatch):
+    """_static_cap against min(xs, least crossing) formed for every interval, bit for bit: random
+    line tables, with caps put on a crossing of each interval and a few ulps either side of it
+    (the cases the skip must not mistake), and caps far below every crossing (skipped)."""
+    from planner.repair import topp
+
+    rng = np.random.default_rng(7)
+    g, p, q = 400, 12, 13
+    cu, mu = rng.uniform(0.5, 2.0, (g, p)), rng.uniform(-1.0, 1.0, (g, p))
+    cl, ml = rng.uniform(-2.0, -0.5, (g, q)), rng.uniform(-1.0, 1.0, (g, q))
+    cu[:5, -3:], mu[:5, -3:] = np.inf, 0.0                       # absent lines
+    cl[5:10, -2:], ml[5:10, -2:] = -np.inf, 0.0
+    full = topp._least_crossing(cu, mu, cl, ml)
+    ulps = rng.integers(-4, 5, g)
+    xs_near = np.where(np.isfinite(full) & (full > 0), full, 1.0) + ulps * np.spacing(np.abs(full) + 1.0)
+    xs_near[ulps == 0] = full[ulps == 0]
+    xs_far = np.full(g, 1e-3) * np.where(np.isfinite(full) & (full > 0), full, 1.0)
+    for xs in (xs_near, xs_far, rng.uniform(0.0, 3.0, g)):
+        want = np.minimum(xs, full)
+        assert np.array_equal(topp._static_cap(xs, cu, mu, cl, ml), want)
+    calls = []
+    real = topp._least_crossing
+    monkeypatch.setattr(topp, "_least_crossing", lambda *a: calls.append(a[0].shape[0]) or real(*a))
+    topp._static_cap(xs_far, cu, mu, cl, ml)
+    assert calls and calls[0] < g // 10                            # most intervals skipped
