@@ -142,18 +142,16 @@ def piece_bounds(pp, lo: int, hi: int) -> dict[str, np.ndarray]:
     """Exact min/max of P' (deg per raw s), P'' and |P'''| on pieces lo..hi-1; each (hi - lo, 8):
     d_lo, d_hi, dd_lo, dd_hi, ddd_abs. pp: a CubicPath or a piecewise cubic in PPoly layout."""
     c3, c2, c1, h = _piece_coefficients(pp, lo, hi)
+    c3x3, c2x2, c3x6 = 3 * c3, 2 * c2, 6 * c3          # each formed once, the same floats
     d0 = c1
-    d1 = 3 * c3 * h * h + 2 * c2 * h + c1
-    lo_d = np.minimum(d0, d1)
-    hi_d = np.maximum(d0, d1)
+    d1 = c3x3 * h * h + c2x2 * h + c1
     with np.errstate(divide="ignore", invalid="ignore"):  # a straight piece: c3 = 0, no vertex
-        tau = -c2 / (3 * c3)
-        inside = np.isfinite(tau) & (tau > 0) & (tau < h)
-        vertex = np.where(inside, c1 - c2 * c2 / (3 * c3), d0)
-    dd0 = 2 * c2
-    dd1 = 6 * c3 * h + 2 * c2
+        tau = -c2 / c3x3
+        inside = (tau > 0) & (tau < h)                  # false for inf and NaN too
+        vertex = np.where(inside, c1 - c2 * c2 / c3x3, d0)
+    dd1 = c3x6 * h + c2x2
     return {
-        "d_lo": np.minimum(lo_d, vertex), "d_hi": np.maximum(hi_d, vertex),
-        "dd_lo": np.minimum(dd0, dd1), "dd_hi": np.maximum(dd0, dd1),
-        "ddd_abs": np.abs(6 * c3),
+        "d_lo": np.minimum(np.minimum(d0, d1), vertex), "d_hi": np.maximum(np.maximum(d0, d1), vertex),
+        "dd_lo": np.minimum(c2x2, dd1), "dd_hi": np.maximum(c2x2, dd1),
+        "ddd_abs": np.abs(c3x6),
     }
