@@ -52,8 +52,12 @@ class PieceBounds:
         self.n = pp.x.shape[0] - 1
         self._all = None
         if self.n <= _KEEP_PIECES:
-            parts = [piece_bounds(pp, lo, hi) for lo, hi in blocks(self.n)]
-            self._all = {key: np.concatenate([part[key] for part in parts]) for key in _REDUCE}
+            self._all = {}
+            for lo, hi in blocks(self.n):
+                for key, arr in piece_bounds(pp, lo, hi).items():
+                    if key not in self._all:
+                        self._all[key] = np.empty((self.n, arr.shape[1]))
+                    self._all[key][lo:hi] = arr
 
     def block(self, lo: int, hi: int) -> dict[str, np.ndarray]:
         """Bounds of pieces lo..hi-1, (hi - lo, 8) each."""
