@@ -2,13 +2,14 @@
 
 The cell file, the outputs and the exit statuses are the contract of docs/cell-format.md.
 
-    python cli.py check CELL [CELL ...] [--json] [--junit FILE] [--no-repair]
+    python cli.py check CELL [CELL ...] [--json] [--junit FILE] [--no-repair] [--workers N]
     python cli.py plan CELL --out DIR [--no-repair] [--force]
     python cli.py verify CELL PROGRAM_CSV [--json]
     python cli.py sweep SWEEP.toml --out DIR [--workers N] [--scheduler ADDRESS] [--point-timeout S]
 
 Exit status: 0 all go, 1 any no-go, 2 input error (the message names the file and the key),
-3 an internal error (one line; ``--traceback`` prints the whole traceback instead).
+3 an internal error (one line; ``--traceback`` prints the whole traceback instead), or a
+``check --workers`` worker process that died.
 
 Output folders are the tool's alone: ``plan --out DIR`` writes only into a DIR that does not
 exist, is empty, or holds a previous plan's output (its ``.coordmotion`` marker lists the files);
@@ -43,6 +44,8 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("--junit", metavar="FILE", help="also write a JUnit XML file, one test case per cell")
     c.add_argument("--no-repair", action="store_true", help="the verdict of the raw generator alone")
     c.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    c.add_argument("--workers", default="1", metavar="N",
+                   help="check the cells on a pool of N worker processes (1..64; default 1: in this process)")
     pl = sub.add_parser("plan", parents=[common], help="write program.csv, raw.csv, report.json (and more) into DIR")
     pl.add_argument("cell", metavar="CELL")
     pl.add_argument("--out", required=True, metavar="DIR",
@@ -127,25 +130,18 @@ def _progress(args):
 
 def _check(args) -> int:
     """Every valid cell is checked and reported, an invalid one reported as an error (contract
-    1.1.4); the exit status is the worst: 2 any invalid, else 1 any no-go, else 0."""
-    from planner.cell import CellError, load_cell
-    from planner.pipeline import plan
-    from planner.report import CheckedCell, error_dict, to_dict, to_junit, to_text
+    1.1.4); the exit status is the worst: 3 a worker process died (--workers), else 2 any
+    invalid, else 1 any no-go, else 0."""
+    from planner.report import error_dict, to_dict, to_junit, to_text
+    from planner.sweep.batch import check_batch, parse_workers
 
+    workers = parse_workers(args.workers)  # like a bad --junit path: before any work
     if args.junit:  # a JUnit path that cannot work stops the batch before any work
         from planner.export import check_output_file
 
         check_output_file(args.junit)
-    cases = []
-    for path in args.cells:
-        started = _clock()
-        try:
-            cell = load_cell(path)
-        except CellError as exc:
-            cases.append(CheckedCell(path, _clock() - started, error=str(exc)))
-            continue
-        p = plan(cell, repair=not args.no_repair, progress=_progress(args))
-        cases.append(CheckedCell(path, _clock() - started, plan=p))
+    cases = check_batch(args.cells, repair=not args.no_repair, workers=workers, progress=_progress(args),
+                        clock=_clock)
     if args.junit:  # before stdout: a file that cannot be written is an error with nothing printed
         from planner.export import write_file
 
@@ -162,6 +158,10 @@ def _check(args) -> int:
 
 
 def _worst(cases) -> int:
+    from planner.sweep.batch import WORKER_DIED
+
+    if any(c.plan is None and c.error_type == WORKER_DIED for c in cases):
+        return EXIT_BUG  # a cell without a verdict, and not for its own fault
     if any(c.plan is None for c in cases):
         return EXIT_INPUT
     return EXIT_GO if all(c.plan.go for c in cases) else EXIT_NO_GO

@@ -21,6 +21,37 @@ FAST_CELL = CELLS_DIR / "cycle_4ms.toml"
 FIXTURES = ROOT / "tests" / "fixtures"
 
 
+#: A 30 mm move of both robots together (about 0.1 s of planning at 100 mm/s): the cell of the
+#: sweep and pool tests.
+_TINY_CELL = """\
+name = "tiny"
+sample_time = {dt}
+max_duration = {max_duration}
+[frames]
+b_in_a = [800.0, -600.0, 0.0]
+[robots.A]
+model = "zd130s"
+task_frame = [1800.0, -200.0, 1100.0, 0.0]
+start = [0.0, 0.0, 100.0, 0.0]
+goal = [30.0, 0.0, 100.0]
+speed = {speed}
+gain = 20.0
+integral_time = 0.2
+[robots.B]
+model = "zd130s"
+task_frame = [2000.0, 400.0, 1100.0, 180.0]
+start = [0.0, 0.0, 100.0, 0.0]
+goal = [30.0, 0.0, 100.0]
+speed = {speed}
+gain = 20.0
+integral_time = 0.2
+"""
+
+
+def tiny_cell_text(dt: float = 0.002, speed: float = 100.0, max_duration: float = 5.0) -> str:
+    return _TINY_CELL.format(dt=dt, speed=speed, max_duration=max_duration)
+
+
 def _toml_list(values) -> str:
     return "[" + ", ".join(repr(float(v)) for v in values) + "]"
 

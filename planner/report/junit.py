@@ -27,6 +27,7 @@ class CheckedCell:
     seconds: float
     plan: object | None = None  # planner.pipeline.Plan
     error: str | None = None
+    error_type: str = "input error"  # or "worker died" (check --workers: no verdict, not the cell's fault)
 
 
 def junit_name(path) -> tuple[str, str]:
@@ -83,7 +84,7 @@ def to_junit(cases: list[CheckedCell]) -> str:
         out.append("      </properties>")
         if c.plan is None:
             message = _xml_chars(c.error or "input error")
-            out.append(f'      <error type="input error" message={quoteattr(message)}>{escape(message)}</error>')
+            out.append(f'      <error type={quoteattr(c.error_type)} message={quoteattr(message)}>{escape(message)}</error>')
         elif not c.plan.go:
             message = _xml_chars("; ".join(c.plan.reasons) or "no-go")
             out.append(f'      <failure type="no-go" message={quoteattr(message)}>'

@@ -6,6 +6,9 @@ results writer's job.
 A point that outlives ``point_timeout`` (s) or whose worker process dies is an "error" row and
 the sweep goes on. The local pool enforces this by killing the worker and starting a fresh one:
 a planner call (casadi, the re-timing) cannot be interrupted from inside.
+
+The local pool runs any :class:`Task` (:func:`run_tasks`): a sweep's points here, the cells of
+``check CELL... --workers N`` in :mod:`planner.sweep.batch`.
 """
 
 from __future__ import annotations
@@ -14,13 +17,50 @@ import multiprocessing
 import os
 import time
 from collections import deque
+from dataclasses import dataclass
 from multiprocessing.connection import wait
-from typing import Callable, Iterable
+from typing import Any, Callable, Iterable, Protocol
 
 from planner.sweep.grid import Point
 from planner.sweep.point import PointResult, error_result, run_point
 
-OnResult = Callable[[PointResult], None]
+OnResult = Callable[[Any], None]
+
+
+class Task(Protocol):
+    """One unit of work for the pool; pickled to a worker process, so a module-level class."""
+
+    index: int
+
+    def run(self) -> Any:
+        """The result, computed in the worker; must not raise for the task's own trouble."""
+
+    def died(self, exit_code: int | None) -> Any:
+        """The result, in this process, when the worker running it died."""
+
+    def timed_out(self, seconds: float) -> Any:
+        """The result, in this process, when it ran longer than ``seconds`` and was stopped."""
+
+
+@dataclass(frozen=True)
+class PointTask:
+    """A sweep point as a pool task: its row, or an error row if it died or ran out of time."""
+
+    point: Point
+
+    @property
+    def index(self) -> int:
+        return self.point.index
+
+    def run(self) -> PointResult:
+        p = self.point
+        return run_point(p.index, p.cell_data, p.cell_path, p.default_name)
+
+    def died(self, exit_code: int | None) -> PointResult:
+        return error_result(self.index, f"the worker process died running this point (exit code {exit_code})")
+
+    def timed_out(self, seconds: float) -> PointResult:
+        return error_result(self.index, timeout_message(seconds))
 
 
 def default_workers() -> int:
@@ -52,7 +92,7 @@ class PoolError(RuntimeError):
 
 
 def _serve(conn) -> None:
-    """A pool worker: say it is ready, then run points sent over ``conn`` until it sends None."""
+    """A pool worker: say it is ready, then run the tasks sent over ``conn`` until it sends None."""
     import signal
 
     # Ctrl-C reaches the whole process group: the sweep stops its workers itself, and a worker
@@ -66,7 +106,7 @@ def _serve(conn) -> None:
             return
         if p is None:
             return
-        conn.send(run_point(p.index, p.cell_data, p.cell_path, p.default_name))
+        conn.send(p.run())
 
 
 class _Worker:
@@ -80,10 +120,10 @@ class _Worker:
         if not self.conn.poll(WORKER_START_S) or self._recv_ready() != _READY:
             self.proc.kill()
             self.proc.join()
-            raise PoolError(f"a sweep worker process could not start (exit code {self.proc.exitcode}); "
-                            "a script that calls run_sweep must guard it with "
+            raise PoolError(f"a worker process could not start (exit code {self.proc.exitcode}); "
+                            "a script that calls run_sweep or run_tasks must guard it with "
                             "if __name__ == \"__main__\": (Python multiprocessing)")
-        self.point: Point | None = None
+        self.point: Task | None = None
         self.deadline = float("inf")
 
     def _recv_ready(self):
@@ -92,7 +132,7 @@ class _Worker:
         except (EOFError, OSError):
             return None
 
-    def give(self, p: Point, timeout: float | None) -> None:
+    def give(self, p: Task, timeout: float | None) -> None:
         self.point = p
         self.deadline = time.monotonic() + timeout if timeout else float("inf")
         self.conn.send(p)
@@ -138,8 +178,15 @@ def _context():
 
 def run_pool(points: Iterable[Point], on_result: OnResult, workers: int,
              point_timeout: float | None = None) -> None:
-    """A local pool of ``workers`` processes, one point per worker at a time."""
-    todo = deque(points)
+    """A sweep's points on a local pool of ``workers`` processes, one point per worker at a time."""
+    run_tasks([PointTask(p) for p in points], on_result, workers, point_timeout)
+
+
+def run_tasks(tasks: Iterable[Task], on_result: OnResult, workers: int,
+              timeout: float | None = None) -> None:
+    """A local pool of ``workers`` processes, one task per worker at a time; ``on_result`` gets
+    each task's result in completion order (in this process)."""
+    todo = deque(tasks)
     if not todo:
         return
     ctx = _context()
@@ -148,7 +195,7 @@ def run_pool(points: Iterable[Point], on_result: OnResult, workers: int,
         while True:
             for w in pool:
                 if w.point is None and todo:
-                    w.give(todo.popleft(), point_timeout)
+                    w.give(todo.popleft(), timeout)
             busy = [w for w in pool if w.point is not None]
             if not busy:
                 return
@@ -158,7 +205,7 @@ def run_pool(points: Iterable[Point], on_result: OnResult, workers: int,
             for i, w in enumerate(pool):
                 if w.point is None:
                     continue
-                result = _collect(w, ready, point_timeout)
+                result = _collect(w, ready, timeout)
                 if result is None:
                     continue
                 on_result(result)
@@ -174,9 +221,9 @@ def run_pool(points: Iterable[Point], on_result: OnResult, workers: int,
                 w.stop()
 
 
-def _collect(w: _Worker, ready: set, point_timeout: float | None) -> PointResult | None:
-    """The worker's result if it has one, an error row if it died or ran out of time, else None."""
-    index = w.point.index
+def _collect(w: _Worker, ready: set, timeout: float | None):
+    """The worker's result if it has one, the task's error if it died or ran out of time, else None."""
+    task = w.point
     if w.conn in ready:
         try:
             return w.conn.recv()
@@ -186,11 +233,11 @@ def _collect(w: _Worker, ready: set, point_timeout: float | None) -> PointResult
         if time.monotonic() < w.deadline:
             return None
         w.kill()
-        return error_result(index, timeout_message(point_timeout))
+        return task.timed_out(timeout)
     w.proc.join()
     code = w.proc.exitcode
     w.conn.close()
-    return error_result(index, f"the worker process died running this point (exit code {code})")
+    return task.died(code)
 
 
 def run_dask(points: Iterable[Point], on_result: OnResult, scheduler: str, workers: int,

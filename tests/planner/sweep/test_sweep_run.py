@@ -31,32 +31,9 @@ from planner.sweep.grid import points
 from planner.sweep.plot import MAP_SIZE_PX
 from planner.sweep.point import result_of_report, worst_use
 from planner.sweep.results import JOURNAL, MARKER, open_folder
-from tests.helpers import ROOT
+from tests.helpers import ROOT, tiny_cell_text
 
 
-TINY = """\
-name = "tiny"
-sample_time = {dt}
-max_duration = 5.0
-[frames]
-b_in_a = [800.0, -600.0, 0.0]
-[robots.A]
-model = "zd130s"
-task_frame = [1800.0, -200.0, 1100.0, 0.0]
-start = [0.0, 0.0, 100.0, 0.0]
-goal = [30.0, 0.0, 100.0]
-speed = {speed}
-gain = 20.0
-integral_time = 0.2
-[robots.B]
-model = "zd130s"
-task_frame = [2000.0, 400.0, 1100.0, 180.0]
-start = [0.0, 0.0, 100.0, 0.0]
-goal = [30.0, 0.0, 100.0]
-speed = {speed}
-gain = 20.0
-integral_time = 0.2
-"""
 
 # Point 0: go. Point 1: B's speed -5 is not a valid cell (an error row, not a crash).
 # Point 2: B's goal 1.5 mm further along x (the goals 1.2 mm farther apart than the starts):
@@ -76,7 +53,7 @@ values = [100.0, -5.0]
 
 def make_sweep(folder: Path, body: str, dt: float = 0.002, speed: float = 100.0) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
-    (folder / "tiny.toml").write_text(TINY.format(dt=dt, speed=speed), encoding="utf-8")
+    (folder / "tiny.toml").write_text(tiny_cell_text(dt=dt, speed=speed), encoding="utf-8")
     path = folder / "sweep.toml"
     path.write_text(body, encoding="utf-8")
     return path
