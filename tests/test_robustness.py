@@ -42,7 +42,11 @@ def test_random_valid_cells_never_crash_and_every_go_verifies(seed, tmp_path_fac
 
 @pytest.mark.slow
 def test_two_dozen_random_cells_in_one_check(tmp_path, capsys, monkeypatch):
-    from planner import export, pipeline
+    """24 random valid cells in one check on a pool of two workers (check --workers 2: the plans
+    come back whole from the workers), never a crash, and every go's program re-verified from
+    first principles."""
+    from planner import export
+    from planner.sweep import batch
 
     rng = np.random.default_rng(20261212)
     paths = []
@@ -50,21 +54,25 @@ def test_two_dozen_random_cells_in_one_check(tmp_path, capsys, monkeypatch):
         p = tmp_path / f"c{i:02d}.toml"
         p.write_text(random_cell_text(rng), encoding="utf-8")
         paths.append(str(p))
-    plans = []  # the check's own plans, kept to write the goes' files (each cell planned once)
-    real_plan = pipeline.plan
-    monkeypatch.setattr(pipeline, "plan", lambda *a, **k: plans.append(real_plan(*a, **k)) or plans[-1])
-    status = cli.main(["check", *paths, "--json", "--quiet"])
+    cases = []  # the check's own plans, kept to write the goes' programs (each cell planned once)
+    real_batch = batch.check_batch
+    monkeypatch.setattr(batch, "check_batch", lambda *a, **k: cases.extend(real_batch(*a, **k)) or cases)
+    status = cli.main(["check", *paths, "--json", "--quiet", "--workers", "2"])
     captured = capsys.readouterr()
     assert status in (0, 1)
     assert "Traceback" not in captured.err
     reports = json.loads(captured.out)
-    assert len(reports) == 24 and len(plans) == 24
+    assert len(reports) == 24 and len(cases) == 24 and all(c.plan is not None for c in cases)
+    assert [c.path for c in cases] == paths
     assert status == (1 if any(r["verdict"] == "no-go" for r in reports) else 0)
-    goes = [(path, p) for path, p, r in zip(paths, plans, reports) if r["verdict"] == "go"]
+    assert [r["verdict"] for r in reports] == [("go" if c.plan.go else "no-go") for c in cases]
+    goes = [(path, c.plan) for path, c, r in zip(paths, cases, reports) if r["verdict"] == "go"]
     assert goes, "the random cells should not all be no-go (the generator is too harsh)"
-    for path, p in goes:  # every go re-verified from first principles on the files plan writes
+    for path, p in goes:  # every go re-verified from first principles on the program.csv plan writes
+        # (plan_files' program.csv is csv_text of the program; its plots and AS files are not
+        # what is re-verified here, so they are not drawn)
         out = tmp_path / (Path(path).stem + "_out")
-        export.write_folder(out, export.plan_files(p))
+        export.write_folder(out, {"program.csv": export.csv_text(p.program)})
         assert recheck(path, out / "program.csv") == [], path
 
 

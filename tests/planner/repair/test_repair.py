@@ -90,13 +90,29 @@ VARIANTS = {
 }
 
 
+@pytest.fixture(scope="module")
+def variant(tmp_path_factory):
+    """name -> (exit status, cell file, output folder) of `cli.py plan` of that variant, run once
+    for the module (the duration test below reads the same plan as the limit test)."""
+    done = {}
+
+    def plan_once(name: str):
+        if name not in done:
+            folder = tmp_path_factory.mktemp(name)
+            cell = folder / f"{name}.toml"
+            cell.write_text(VARIANTS[name])
+            out = folder / "out"
+            done[name] = (cli.main(["plan", str(cell), "--out", str(out), "--quiet"]), cell, out)
+        return done[name]
+
+    return plan_once
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(VARIANTS))
-def test_variant_cells_come_out_go_and_meet_every_limit(name, tmp_path):
-    cell = tmp_path / f"{name}.toml"
-    cell.write_text(VARIANTS[name])
-    out = tmp_path / "out"
-    assert cli.main(["plan", str(cell), "--out", str(out), "--quiet"]) == 0
+def test_variant_cells_come_out_go_and_meet_every_limit(name, variant):
+    status, cell, out = variant(name)
+    assert status == 0
     assert recheck(cell, out / "program.csv") == []
     report = json.loads((out / "report.json").read_text())
     kinds = {(r["kind"], r.get("method")) for r in report["repairs"]}
@@ -113,14 +129,12 @@ def test_variant_cells_come_out_go_and_meet_every_limit(name, tmp_path):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name,allowed", [("velocity-binds", 1.03), ("period-4ms", 1.05)])
-def test_durations_are_near_the_time_optimal_schedule_of_the_raw_path(name, allowed, tmp_path):
+def test_durations_are_near_the_time_optimal_schedule_of_the_raw_path(name, allowed, variant):
     """Within 3% (5% at 4 ms) of the phase-plane optimum of the raw joint path under the joint
     velocity and acceleration limits and the v1.1 pace cap, computed from raw.csv alone by
     tests/first_principles.py (it shares no code with the planner)."""
-    cell = tmp_path / f"{name}.toml"
-    cell.write_text(VARIANTS[name])
-    out = tmp_path / "out"
-    assert cli.main(["plan", str(cell), "--out", str(out), "--quiet"]) == 0
+    status, cell, out = variant(name)
+    assert status == 0
     _, raw = read_csv(out / "raw.csv")
     _, program = read_csv(out / "program.csv")
     optimum = optimum_of_raw(cell, out / "raw.csv")
