@@ -6,6 +6,7 @@ Imported as ``tests.helpers`` (pytest puts the repository root on the path throu
 
 from __future__ import annotations
 
+import contextlib
 import math
 from pathlib import Path
 
@@ -19,6 +20,19 @@ BUNDLED_CELLS = sorted(CELLS_DIR.glob("*.toml"))
 PAPER_CELL = CELLS_DIR / "paper_table2.toml"
 FAST_CELL = CELLS_DIR / "cycle_4ms.toml"
 FIXTURES = ROOT / "tests" / "fixtures"
+
+
+@contextlib.contextmanager
+def without_extra_files():
+    """Inside: ``plan`` writes raw.csv, program.csv and report.json, not the AS programs and the
+    plots (planner.export.folder.extra_files, about 1 s of CPU a plan). For the tests of a
+    program's limits and timing, which read none of those; the AS programs and the plots are
+    tested in tests/planner/export and on the session's ``planned`` folders."""
+    from planner.export import folder
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(folder, "extra_files", lambda plan: {})
+        yield
 
 
 #: A 30 mm move of both robots together (about 0.1 s of planning at 100 mm/s): the cell of the

@@ -18,7 +18,7 @@ import pytest
 
 import cli
 from tests.first_principles import LINKS, base_to_task, fk_spec, read_csv
-from tests.helpers import FAST_CELL
+from tests.helpers import FAST_CELL, without_extra_files
 
 FLANGE_RADIUS_MM = 100.0
 TABLE_MIN, TABLE_MAX = [950.0, -150.0, -300.0], [1150.0, 50.0, -30.0]
@@ -42,7 +42,8 @@ def runs(tmp_path_factory):
     for name, text in cells.items():
         path = root / f"{name}.toml"
         path.write_text(text, encoding="utf-8")
-        status = cli.main(["plan", str(path), "--out", str(root / name), "--quiet"])
+        with without_extra_files():  # the tests here read the reports and the CSVs only
+            status = cli.main(["plan", str(path), "--out", str(root / name), "--quiet"])
         out[name] = (path, root / name, status)
     return out
 

@@ -16,6 +16,7 @@ import pytest
 
 import cli
 from tests.first_principles import optimum_of_raw, pace_use_of_program, read_csv, recheck
+from tests.helpers import without_extra_files
 
 pytestmark = pytest.mark.slow  # eight cells planned end to end (module fixture)
 
@@ -96,7 +97,8 @@ def planned(tmp_path_factory):
         cell = root / f"{name}.toml"
         cell.write_text(TABLE2_BRISK.format(name=name, dt=dt, tol=tol, limits_a=lim_a, limits_b=lim_b))
         folder = root / name
-        assert cli.main(["plan", str(cell), "--out", str(folder), "--quiet"]) == 0, name
+        with without_extra_files():  # the tests here read the CSVs and the report only
+            assert cli.main(["plan", str(cell), "--out", str(folder), "--quiet"]) == 0, name
         return cell, folder, json.loads((folder / "report.json").read_text())
 
     return _Lazy(plan_one)

@@ -13,7 +13,7 @@ from limits.models import ZD130S
 from planner.repair.branches import choose_branches
 from planner.repair.rigid import rigid_length
 from tests.first_principles import optimum_of_raw, read_csv, recheck
-from tests.helpers import ROOT
+from tests.helpers import ROOT, without_extra_files
 
 CELLS = sorted((ROOT / "cells").glob("*.toml"))
 
@@ -102,7 +102,8 @@ def variant(tmp_path_factory):
             cell = folder / f"{name}.toml"
             cell.write_text(VARIANTS[name])
             out = folder / "out"
-            done[name] = (cli.main(["plan", str(cell), "--out", str(out), "--quiet"]), cell, out)
+            with without_extra_files():  # the tests here read the CSVs and the report only
+                done[name] = (cli.main(["plan", str(cell), "--out", str(out), "--quiet"]), cell, out)
         return done[name]
 
     return plan_once

@@ -10,7 +10,7 @@ import pytest
 
 import cli
 from tests.first_principles import read_csv, recheck
-from tests.helpers import ROOT
+from tests.helpers import ROOT, without_extra_files
 
 PAPER = (ROOT / "cells" / "paper_table2.toml").read_text()
 
@@ -19,7 +19,8 @@ def plan(tmp_path, text: str, name: str):
     cell = tmp_path / f"{name}.toml"
     cell.write_text(text)
     out = tmp_path / name
-    status = cli.main(["plan", str(cell), "--out", str(out), "--quiet"])
+    with without_extra_files():  # the tests here read the CSVs and the report only
+        status = cli.main(["plan", str(cell), "--out", str(out), "--quiet"])
     return status, cell, out
 
 
