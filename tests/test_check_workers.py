@@ -147,3 +147,28 @@ def test_a_planner_exception_in_a_worker_comes_back_with_its_traceback():
     assert isinstance(got[0].exception, AttributeError) and got[0].plan is None
     assert "Traceback" in got[0].traceback and "pipeline.py" in got[0].traceback
     assert got[1].exception is None and got[1].plan.go and got[1].seconds > 0
+
+
+def test_a_planner_exception_from_a_worker_is_exit_3_with_the_workers_traceback(monkeypatch):
+    """What the batch does with a worker's exception (the pool replaced by one that hands back
+    the task's own result, as the real one does above): one line and exit 3 as in-process, and
+    --traceback shows the worker's traceback."""
+    import planner.pipeline
+    from planner.sweep import engines
+
+    def pool_of_this_process(tasks, on_result, workers, timeout=None):
+        for task in tasks:  # CellTask.run here: the broken planner raises, run returns it
+            on_result(task.run())
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("a bug")
+
+    monkeypatch.setattr(engines, "run_tasks", pool_of_this_process)
+    monkeypatch.setattr(planner.pipeline, "plan", broken)
+    argv = ["check", str(GOOD / "slow_pair.toml"), str(BAD / "gain_boolean.toml"), "--workers", "2", "--quiet"]
+    code, out, err = run_cli(argv)
+    assert code == cli.EXIT_BUG and out == ""
+    assert err.count("\n") == 1 and "internal error (RuntimeError: a bug)" in err
+    code, out, err = run_cli(argv + ["--traceback"])
+    assert code == cli.EXIT_BUG and out == ""
+    assert "(in the worker process)" in err and "RuntimeError: a bug" in err and "broken" in err
