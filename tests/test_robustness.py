@@ -42,9 +42,9 @@ def test_random_valid_cells_never_crash_and_every_go_verifies(seed, tmp_path_fac
 
 @pytest.mark.slow
 def test_two_dozen_random_cells_in_one_check(tmp_path, capsys, monkeypatch):
-    """24 random valid cells in one check on a pool of two workers (check --workers 2: the plans
-    come back whole from the workers), never a crash, and every go's program re-verified from
-    first principles."""
+    """24 random valid cells in one check, never a crash, and every go's program re-verified
+    from first principles. In this process: with --workers 2 the test took about as long here
+    (the suite's two workers keep both cores busy) and ~3 s more CPU (the pool's start)."""
     from planner import export
     from planner.sweep import batch
 
@@ -57,7 +57,7 @@ def test_two_dozen_random_cells_in_one_check(tmp_path, capsys, monkeypatch):
     cases = []  # the check's own plans, kept to write the goes' programs (each cell planned once)
     real_batch = batch.check_batch
     monkeypatch.setattr(batch, "check_batch", lambda *a, **k: cases.extend(real_batch(*a, **k)) or cases)
-    status = cli.main(["check", *paths, "--json", "--quiet", "--workers", "2"])
+    status = cli.main(["check", *paths, "--json", "--quiet"])
     captured = capsys.readouterr()
     assert status in (0, 1)
     assert "Traceback" not in captured.err

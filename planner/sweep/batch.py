@@ -19,8 +19,8 @@ import traceback
 from dataclasses import dataclass
 from typing import Callable
 
-from planner.cell import CellError, load_cell, shown_path
 from planner import pipeline  # pipeline.plan looked up at each call: a test may replace it
+from planner.cell import CellError, load_cell, shown_path
 from planner.report import CheckedCell
 
 #: The JUnit error type (CheckedCell.error_type) of a cell whose worker process died.
