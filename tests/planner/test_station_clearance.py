@@ -18,7 +18,7 @@ import pytest
 
 import cli
 from tests.first_principles import LINKS, base_to_task, fk_spec, read_csv
-from tests.helpers import FAST_CELL
+from tests.helpers import FAST_CELL, without_extra_files
 
 FLANGE_RADIUS_MM = 100.0
 TABLE_MIN, TABLE_MAX = [950.0, -150.0, -300.0], [1150.0, 50.0, -30.0]
@@ -45,7 +45,8 @@ def runs(tmp_path_factory):
         # the table is checked without repair: the repair bends B's path around it (a go, tested
         # in tests/planner/repair/test_clearance_repair.py); here the check's own no-go is tested
         extra = ["--no-repair"] if name == "near" else []
-        status = cli.main(["plan", str(path), "--out", str(root / name), "--quiet", *extra])
+        with without_extra_files():  # the tests here read the reports and the CSVs only
+            status = cli.main(["plan", str(path), "--out", str(root / name), "--quiet", *extra])
         out[name] = (path, root / name, status)
     return out
 
