@@ -26,29 +26,82 @@ def joint_uses(joints_deg: np.ndarray, limits: PairLimits, sample_time: float) -
     """
     m = joints_deg.shape[0]
     v, a, j = finite_differences(joints_deg, sample_time)
-    out = {}
-    for kind, values, limit in (("velocity", v, limits.velocity), ("acceleration", a, limits.acceleration),
-                                ("jerk", j, limits.jerk)):
-        for col in range(2 * JOINT_COUNT):
-            if np.isinf(limit[col]):  # no limit on this joint: it sets nothing
-                continue
-            robot, joint = "AB"[col // JOINT_COUNT], col % JOINT_COUNT + 1
-            out[(robot, joint, kind)] = np.abs(values[:m, col]) / limit[col]
-    return out
+    values = {"velocity": v, "acceleration": a, "jerk": j}
+    return {(robot, col % JOINT_COUNT + 1, kind): np.abs(values[kind][:m, col]) / limit
+            for robot, col, kind, limit in _limited_columns(limits)}
 
 
 def binding(uses: dict[Key, np.ndarray]) -> list[dict]:
     """Shares of the program's samples each limit sets, largest first, as report entries."""
     keys = list(uses)
     table = np.vstack([uses[k] for k in keys])             # (L, M)
+    per_key, idle = _top_counts(table, len(keys))
+    return _entries(keys, per_key, idle, table.shape[1])
+
+
+#: Rows per block of :func:`program_binding`: the block's (rows, 8) differences and its (L, rows)
+#: table of uses stay a few MB, whatever the program's length.
+BINDING_BLOCK_ROWS = 4096
+
+
+def program_binding(joints_deg: np.ndarray, limits: PairLimits, sample_time: float,
+                    extra: dict[Key, np.ndarray] | None = None, block_rows: int = BINDING_BLOCK_ROWS) -> list[dict]:
+    """``binding(joint_uses(...) | extra)`` in blocks of rows: the same entries, to the last bit.
+
+    Every use is the same float as in :func:`joint_uses` (the finite differences of
+    :func:`~limits.checks.finite_differences` from the same rows, in the same order: a block
+    takes the program's rows T-3 .. T with the first row repeated before the start), and the
+    keys keep their order, so each row's top limit and ties fall the same way. ``extra``: further
+    uses per row (M,), e.g. the pace cap's, after the joints' keys.
+    """
+    q = np.asarray(joints_deg, dtype=np.float64)
+    m = q.shape[0]
+    joint_keys = list(_limited_columns(limits))
+    extra = extra or {}
+    keys = [(robot, col % JOINT_COUNT + 1, kind) for robot, col, kind, _ in joint_keys] + list(extra)
+    per_key = np.zeros(len(keys), dtype=np.int64)
+    idle = 0
+    for first in range(0, m, block_rows):
+        last = min(first + block_rows, m)
+        pad = q[np.clip(np.arange(first - 3, last), 0, m - 1)]  # the padded rows first .. last+2
+        v = np.diff(pad, axis=0) / sample_time                  # v[k]: padded index first + k
+        a = np.diff(v, axis=0) / sample_time
+        j = np.diff(a, axis=0) / sample_time
+        rows = last - first
+        values = {"velocity": v[2:2 + rows], "acceleration": a[1:1 + rows], "jerk": j[:rows]}
+        table = np.empty((len(keys), rows))
+        for i, (_, col, kind, limit) in enumerate(joint_keys):
+            np.divide(np.abs(values[kind][:, col]), limit, out=table[i])
+        for i, key in enumerate(extra, start=len(joint_keys)):
+            table[i] = extra[key][first:last]
+        counts, block_idle = _top_counts(table, len(keys))
+        per_key += counts
+        idle += block_idle
+    return _entries(keys, per_key, idle, m)
+
+
+def _limited_columns(limits: PairLimits):
+    """(robot, column 0..7, kind, limit) of every finite limit, in :func:`joint_uses`'s order."""
+    for kind, limit in (("velocity", limits.velocity), ("acceleration", limits.acceleration),
+                        ("jerk", limits.jerk)):
+        for col in range(2 * JOINT_COUNT):
+            if not np.isinf(limit[col]):  # no limit on this joint: it sets nothing
+                yield "AB"[col // JOINT_COUNT], col, kind, limit[col]
+
+
+def _top_counts(table: np.ndarray, n_keys: int) -> tuple[np.ndarray, int]:
+    """Samples per top key of a (L, rows) table of uses (np.bincount, not a Python loop over the
+    rows), and the samples where no use reaches BINDING_USE."""
     top = np.argmax(table, axis=0)
     active = table[top, np.arange(table.shape[1])] >= BINDING_USE
-    m = table.shape[1]
-    # samples per top key (np.bincount, not a Python loop over the rows), and the idle ones
-    per_key = np.bincount(top[active], minlength=len(keys))
+    per_key = np.bincount(top[active], minlength=n_keys)
+    return per_key, table.shape[1] - int(per_key.sum())
+
+
+def _entries(keys: list[Key], per_key: np.ndarray, idle: int, m: int) -> list[dict]:
     counts: dict[Key, int] = {keys[i]: int(n) for i, n in enumerate(per_key.tolist()) if n}
-    if m - int(per_key.sum()):
-        counts[(None, None, "none")] = m - int(per_key.sum())
+    if idle:
+        counts[(None, None, "none")] = idle
     entries = [{"robot": r, "joint": j, "kind": kind, "share": round(n / m, 4)}
                for (r, j, kind), n in counts.items()]
     return sorted(entries, key=lambda e: (-e["share"], e["kind"], e["robot"] or "", e["joint"] or 0))

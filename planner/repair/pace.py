@@ -18,11 +18,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from limits.binding import binding, joint_uses
+from limits.binding import program_binding
 from limits.checks import PairLimits
 from limits.tolerances import PACE_MAX
 from planner.cell import Cell
 from planner.types import Trajectory
+
+
+#: Rows per block of :func:`pace_use` (its temporaries a few hundred kB whatever the program).
+PACE_BLOCK_ROWS = 4096
 
 
 def raw_speeds(tcp_paths_mm: list[np.ndarray], grid_s: np.ndarray) -> np.ndarray:
@@ -52,11 +56,21 @@ def pace_use(tcp_paths_mm: list[np.ndarray], sample_time: float, path_s: np.ndar
     """Use of the pace cap per program row (M,): the larger over both robots of the TCP's speed
     (backward difference of its positions (M, 3) at sample_time, mm/s) over its cap there,
     max(programmed, raw speed on the raw piece (N-1, R) that holds the row's path_s (M,) s)."""
-    piece = np.clip(np.searchsorted(grid_s, path_s, side="right") - 1, 0, grid_s.shape[0] - 2)
-    caps = speed_caps(raw_speed_mm_s, programmed_mm_s)[piece]           # (M, R)
-    speed = np.column_stack([
-        np.r_[0.0, np.linalg.norm(np.diff(p, axis=0), axis=1) / sample_time] for p in tcp_paths_mm])
-    return (speed / caps).max(axis=1)
+    caps_of_piece = speed_caps(raw_speed_mm_s, programmed_mm_s)          # (N-1, R)
+    m = path_s.shape[0]
+    use = np.empty(m)
+    # in blocks of rows (the same value per row: each row's difference, norm and quotient are its
+    # own): a whole program's pieces, caps and speeds at once were ~100 B a row at the plan's peak
+    for first in range(0, m, PACE_BLOCK_ROWS):
+        last = min(first + PACE_BLOCK_ROWS, m)
+        piece = np.clip(np.searchsorted(grid_s, path_s[first:last], side="right") - 1, 0, grid_s.shape[0] - 2)
+        before = max(first - 1, 0)  # the backward difference of the block's first row
+        speed = np.column_stack([np.linalg.norm(np.diff(p[before:last], axis=0), axis=1) / sample_time
+                                 for p in tcp_paths_mm])
+        if first == 0:  # the first row: at rest before the program
+            speed = np.vstack([np.zeros((1, speed.shape[1])), speed])
+        use[first:last] = (speed / caps_of_piece[piece]).max(axis=1)
+    return use
 
 
 def binding_of(cell: Cell, program: Trajectory, path_s: np.ndarray, grid_s: np.ndarray,
@@ -65,9 +79,10 @@ def binding_of(cell: Cell, program: Trajectory, path_s: np.ndarray, grid_s: np.n
     joint velocity, acceleration, jerk by the checker's differences, the pace cap from FK of the
     rows, their path parameter path_s (M,) s and the path's raw speeds (N-1, 2) on grid_s (N,)."""
     limits = PairLimits.of(cell.robots["A"].limits, cell.robots["B"].limits)
-    uses = joint_uses(program.joints, limits, cell.sample_time)
+    extra = {}
     if program.joints.shape[0] > 1:
         tcp = [program.tcp[:, 0:3], program.tcp[:, 4:7]]
-        uses[(None, None, "pace")] = pace_use(tcp, cell.sample_time, path_s, grid_s, raw_speed_mm_s,
-                                              [cell.robots[n].speed for n in "AB"])
-    return binding(uses)
+        extra[(None, None, "pace")] = pace_use(tcp, cell.sample_time, path_s, grid_s, raw_speed_mm_s,
+                                               [cell.robots[n].speed for n in "AB"])
+    # in blocks of rows: the whole program's uses at once were ~400 B a row, the plan's peak
+    return program_binding(program.joints, limits, cell.sample_time, extra)
