@@ -59,6 +59,15 @@ _RAD_PER_DEG = math.pi / 180.0
 _VERTICAL_SINE = 1e-9
 #: Rows per block of :func:`clearance_violations` (its temporaries stay a few MB whatever the run).
 _ROWS_BLOCK = 4096
+#: :func:`clearance_violations` measures every this many rows, and between two of them only where a
+#: pair may come near. An interval is proven clear while its motion bound stays under
+#: 2 (horizon - clearance) = 200 mm, so the skip holds up to ~1.5 mm a row here. By measurement
+#: (paper cell, raw run and program, interleaved, load ~1.3): 1.9 ms at 32, 1.2 at 64, 0.77 at
+#: 128, 0.68 at 256, 10.4 measuring every row; 128 is within 0.1 ms of 256 and leaves twice the
+#: motion per row (the paper cell moves ~0.6 mm a row, 75 mm an interval).
+_SKIP_ROWS = 128
+#: Intervals of _SKIP_ROWS rows per chunk of :func:`clearance_violations`.
+_SKIP_INTERVALS = 256
 
 
 @dataclass(frozen=True)
@@ -352,6 +361,24 @@ def _gap_sq(b: tuple, o: tuple) -> float:
     return total
 
 
+def _mm_per_rad(links: Links) -> tuple[float, float, float]:
+    """How far (mm) a body point can move per radian of JT1, JT2, JT3: JT1 turns every point
+    about the column's axis, at most the arm's reach from it (a chord is under its arc); JT2
+    swings the elbow on l1 and carries the rest along; JT3 (from the horizontal, the
+    parallelogram) swings the wrist on l2 and carries the wrist and flange along."""
+    l1, l2, l3, l5 = (float(v) for v in (links.l1, links.l2, links.l3, links.l5))
+    return (abs(l3) + l1 + l2 + l5, l1, l2)
+
+
+def _motion_mm(mm_per_rad: tuple, d1, d2, d3):
+    """The most any point of an arm's bodies can move (mm) for joint turns d1, d2, d3 (deg) of
+    JT1..JT3 (JT4 turns the flange about its own axis, which moves no capsule): floats or arrays
+    alike, so the online odometer and the whole-program skip share one bound (a capsule's
+    distance to anything changes by no more than its segment's points move)."""
+    m1, m2, m3 = mm_per_rad
+    return (m1 * abs(d1) + m2 * abs(d2) + m3 * abs(d3)) * _RAD_PER_DEG
+
+
 class _ArmRow:
     """One arm's capsules for one joint row in plain floats: the chain of
     :func:`limits.geometry.arm_points_in_plane` placed by ``base2za``, with the formulas and
@@ -364,11 +391,7 @@ class _ArmRow:
         self.m = tuple(float(v) for v in placement.base2za[:3, :4].ravel())
         self.radii = tuple(float(v) for v in placement.geometry.radii_mm)
         self.r_max = max(self.radii)
-        # how far (mm) a body point can move per radian of JT1, JT2, JT3: JT1 turns every point
-        # about the column's axis, at most the arm's reach from it (a chord is under its arc);
-        # JT2 swings the elbow on l1 and carries the rest along; JT3 (from the horizontal, the
-        # parallelogram) swings the wrist on l2 and carries the wrist and flange along
-        self.mm_per_rad = (abs(self.l3) + self.l1 + self.l2 + self.l5, self.l1, self.l2)
+        self.mm_per_rad = _mm_per_rad(links)
         # the column does not move: its segment and bounds are those of any row
         foot, top = self._place(0.0, 0.0, 1.0, 0.0), self._place(0.0, self.l4, 1.0, 0.0)
         self.column = (foot, top)
@@ -624,11 +647,11 @@ class ClearanceStepper:
         capsule's distance to anything changes by no more than its segment's points move)."""
         previous, self._previous = self._previous, tuple(row)
         if previous is not None:
-            (a1, a2, a3), (b1, b2, b3) = self._distances.arms[0].mm_per_rad, self._distances.arms[1].mm_per_rad
-            self._odometer_a += (a1 * abs(row[0] - previous[0]) + a2 * abs(row[1] - previous[1])
-                                 + a3 * abs(row[2] - previous[2])) * _RAD_PER_DEG
-            self._odometer_b += (b1 * abs(row[4] - previous[4]) + b2 * abs(row[5] - previous[5])
-                                 + b3 * abs(row[6] - previous[6])) * _RAD_PER_DEG
+            arm_a, arm_b = self._distances.arms
+            self._odometer_a += _motion_mm(arm_a.mm_per_rad, row[0] - previous[0], row[1] - previous[1],
+                                           row[2] - previous[2])
+            self._odometer_b += _motion_mm(arm_b.mm_per_rad, row[4] - previous[4], row[5] - previous[5],
+                                           row[6] - previous[6])
         return self._odometer_a, self._odometer_b
 
     def _measure_due(self, row, a: float, b: float) -> list[float | None]:
@@ -688,18 +711,83 @@ class ClearanceStepper:
 def clearance_violations(station: Station, joints_deg: np.ndarray, sample_time: float) -> list[Violation]:
     """Every pair of bodies closer than the station's clearance at some row of joints (N, 8)
     [deg]: kind "clearance", robot "A"/"B" (None: the part), ``against`` the other body, peak the
-    least distance (mm), limit the clearance (mm)."""
-    # In blocks of rows, the findings of clearance_findings (first row under the clearance, least
-    # distance per pair): the segments, bounds and masks of a whole program would be about a
-    # kilobyte a row at once.
+    least distance (mm), limit the clearance (mm).
+
+    The findings of :func:`clearance_findings` (first row under the clearance, least distance per
+    pair), with the odometer skip of :class:`ClearanceStepper` in vectorised form: distances are
+    measured at every ``_SKIP_ROWS``-th row (and the last), and the rows between two of them
+    only where a lower bound of some pair's distance there, from the two measured ends less how
+    far the pair's bodies can have moved (:func:`_motion_mm`), falls under the clearance. A row
+    not measured is provably not under the clearance, so the first times and least distances of
+    the pairs that break it come from measured rows, of the same value as in the whole pass.
+    """
     q = np.asarray(joints_deg, dtype=np.float64)
+    n = q.shape[0]
     first: dict[int, int] = {}
     least = np.full(len(station.pairs), np.inf)
-    for start in range(0, max(q.shape[0], 1), _ROWS_BLOCK):
-        distance = station_distances(station, q[start:start + _ROWS_BLOCK])
+    chunk = _SKIP_ROWS * _SKIP_INTERVALS
+    # chunks of rows that share their edge row, so no interval straddles two of them (the
+    # temporaries stay a few MB whatever the run)
+    for start in range(0, max(n - 1, 1), chunk):
+        rows, distance = _measured_rows(station, q[start:start + chunk + 1])
         np.minimum(least, distance.min(axis=0, initial=np.inf), out=least)
         under = distance < station.clearance_mm
         for p in np.flatnonzero(under.any(axis=0)):
-            first.setdefault(int(p), start + int(np.argmax(under[:, p])))
+            first.setdefault(int(p), start + int(rows[np.argmax(under[:, p])]))
     return [Violation(station.pairs[p][0], None, "clearance", first[p] * sample_time, float(least[p]),
                       station.clearance_mm, against=station.pairs[p][1]) for p in sorted(first)]
+
+
+def _measured_rows(station: Station, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The rows of joints ``q`` (M, 8) [deg] that must be measured, ascending, and their distances
+    (R, P) in mm as :func:`station_distances` gives them; every row left out is provably at or
+    over the clearance for every pair (plus ``CLEARANCE_BOUND_SLACK_MM``)."""
+    m = q.shape[0]
+    coarse = np.arange(0, m, _SKIP_ROWS)
+    if m > 0 and coarse[-1] != m - 1:
+        coarse = np.append(coarse, m - 1)
+    at_coarse = station_distances(station, q[coarse])
+    if coarse.size < 2:
+        return coarse, at_coarse
+    # per-interval motion bounds (mm) of each arm: sums of the per-row bound over the interval's
+    # own steps (reduceat, not differences of one running sum, whose round-off grows with the run)
+    step = np.diff(q, axis=0)
+    starts = coarse[:-1]
+    moved_a = np.add.reduceat(_motion_mm(_mm_per_rad(station.arm_a.links), step[:, 0], step[:, 1], step[:, 2]),
+                              starts)
+    moved_b = np.add.reduceat(_motion_mm(_mm_per_rad(station.arm_b.links), step[:, 4], step[:, 5], step[:, 6]),
+                              starts)
+    # A lower bound at the coarse rows of each pair's distance that moves no faster than its
+    # bodies. A distance clipped at the horizon is one: min(true, horizon) <= true, and the clip
+    # is 1-Lipschitz, so it changes no faster than the truth. The part is not (the box turns
+    # and stretches with the TCP-TCP segment): its bound is that segment's distance less the
+    # part's radius about it, as the stepper's _part_bound.
+    bound = at_coarse.copy()
+    moved = np.empty((coarse.size - 1, len(station.pairs)))
+    for p, (robot, against) in enumerate(station.pairs):
+        # an arm against an obstacle moves with that arm; arm-arm and the part with both
+        alone = against.startswith("obstacle:") and robot is not None
+        moved[:, p] = (moved_a if robot == "A" else moved_b) if alone else moved_a + moved_b
+    if station.part is not None and station.obstacles:
+        tcp_a = arm_segments_by_coordinate(station.arm_a.links, q[coarse, :4], station.arm_a.base2za)[-1, 1].T
+        tcp_b = arm_segments_by_coordinate(station.arm_b.links, q[coarse, 4:], station.arm_b.base2za)[-1, 1].T
+        part_radius = math.hypot(station.part.width_mm / 2.0, station.part.height_mm / 2.0)
+        obstacles = iter(station.obstacles)
+        for p, (robot, _) in enumerate(station.pairs):
+            if robot is None:
+                ob = next(obstacles)
+                bound[:, p] = segment_box(tcp_a, tcp_b, ob.min_mm, ob.max_mm) - part_radius
+    # at a row between coarse rows i and i+1 the pair is at least max(b_i - x, b_i+1 - (M - x)),
+    # x how far it moved from row i, M over the interval: never under the mean of the two
+    lower = 0.5 * (bound[:-1] + bound[1:] - moved)
+    near = (lower < station.clearance_mm + CLEARANCE_BOUND_SLACK_MM).any(axis=1)
+    if not near.any():
+        return coarse, at_coarse
+    inside = np.repeat(near, np.diff(coarse))  # per row 0..m-2: in an interval that may come near
+    inside[coarse[:-1]] = False  # measured already
+    between = np.flatnonzero(inside)
+    rows = np.concatenate([coarse, between])
+    distance = np.concatenate([at_coarse] + [station_distances(station, q[between[i:i + _ROWS_BLOCK]])
+                                             for i in range(0, between.size, _ROWS_BLOCK)])
+    order = np.argsort(rows, kind="stable")
+    return rows[order], distance[order]
