@@ -71,6 +71,7 @@ def test_station_cell_raw_run():
     _same(cell.station, joints)
 
 
+@pytest.mark.slow
 def test_paper_cell_measures_few_rows(planned_bundled, monkeypatch):
     # the arms of the paper cell stay >= 150 mm (the horizon) apart, and move < 0.6 mm a row
     # together (measured): every interval of K rows is proven clear, only coarse rows measured
