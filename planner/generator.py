@@ -277,7 +277,10 @@ def run_batch(gen: CoordinatedGenerator, steps: int, diverged: float, rows) -> b
     eax, eay, eaz = gax - ax, gay - ay, gaz - az
     ebx, eby, ebz = gbx - bx, gby - by, gbz - bz
     blew_up = False
-    extend = rows.extend
+    # rows go to a list first and into the array once per batch: array.extend of a 9-tuple takes
+    # its generic sequence path (~0.38 us a row), list.extend plus one fromlist ~0.17 us
+    buffer: list[float] = []
+    extend = buffer.extend
     k_end = k + steps
     while not done and k < k_end:
         # both robots' steps from the sampled TCPs (RobotGenerator.step): the one line between them
@@ -327,6 +330,7 @@ def run_batch(gen: CoordinatedGenerator, steps: int, diverged: float, rows) -> b
             blew_up = True
             break
         extend((ax, ay, az, gamma_a, bx, by, bz, gamma_b, dl))
+    rows.fromlist(buffer)
     # write the state back: gen is as if stepped online k - gen.k times
     ga.p, gb.p = (ax, ay, az), (bx, by, bz)
     ga.i, gb.i, ga._u, gb._u = ia, ib, (ux, uy, uz), (-ux, -uy, -uz)
