@@ -17,7 +17,8 @@ checked with repair. Keys:
 - ``sweep_speedup_2w``: points_per_s_2w / points_per_s_1w (at most 2 on 2 cores, less when the
   machine is shared).
 
-Runs are interleaved (in-process, 1 worker, 2 workers, repeated) so a slow phase of a shared
+Runs are interleaved (in-process, 1 worker, 2 workers, repeated 5 times: with 3 the overhead's
+median moved by 0.05 between runs, its spread 0.96..1.41) so a slow phase of a shared
 machine hits all three alike; every key is a median, ``stats`` gives n, min, max and the
 relative spread (max - min) / median.
 """
@@ -76,7 +77,7 @@ def stats(values: list[float]) -> dict:
 
 
 def run(quick: bool = False) -> dict:
-    n, repeats = (2, 1) if quick else (6, 3)
+    n, repeats = (2, 1) if quick else (6, 5)
     pts = bench_points(n)
     for p in pts[:1]:  # warm-up: imports and caches of this process
         run_point(p.index, p.cell_data, p.cell_path, p.default_name)
