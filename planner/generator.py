@@ -282,10 +282,12 @@ def run_batch(gen: CoordinatedGenerator, steps: int, diverged: float, rows) -> b
     buffer: list[float] = []
     extend = buffer.extend
     k_end = k + steps
+    # the line between the TCPs and its length: computed at the end of each cycle, where the
+    # orientation needs them, and the next cycle's step starts from the same positions
+    vx, vy, vz = bx - ax, by - ay, bz - az
+    length = sqrt_(vx * vx + vy * vy + vz * vz)
     while not done and k < k_end:
         # both robots' steps from the sampled TCPs (RobotGenerator.step): the one line between them
-        vx, vy, vz = bx - ax, by - ay, bz - az
-        length = sqrt_(vx * vx + vy * vy + vz * vz)
         if length > 0.0:
             ux, uy, uz = vx / length, vy / length, vz / length
         change = length - l0
@@ -308,7 +310,8 @@ def run_batch(gen: CoordinatedGenerator, steps: int, diverged: float, rows) -> b
             bx, by, bz = bx + (ebx / dt - vc * ux) * dt, by + (eby / dt - vc * uy) * dt, bz + (ebz / dt - vc * uz) * dt
         # both orient from the new line (RobotGenerator.orient)
         vx, vy, vz = bx - ax, by - ay, bz - az
-        dl = sqrt_(vx * vx + vy * vy + vz * vz) - l0
+        length = sqrt_(vx * vx + vy * vy + vz * vz)
+        dl = length - l0
         if vx != 0.0 or vy != 0.0:
             heading = atan2_(vy, vx)
             turn = ha - heading
