@@ -25,7 +25,7 @@ import pytest
 
 import cli
 from tests.first_principles import LINKS, base_to_task, read_csv, recheck
-from tests.helpers import FAST_CELL
+from tests.helpers import FAST_CELL, without_extra_files
 
 #: Sampling step along a capsule's axis or a box's edge (mm): distances are exact within half of it.
 STEP_MM = 0.5
@@ -73,7 +73,8 @@ def _plan(root, name: str, text: str):
     path = root / f"{name}.toml"
     path.write_text(text, encoding="utf-8")
     started = time.perf_counter()
-    status = cli.main(["plan", str(path), "--out", str(root / name), "--quiet"])
+    with without_extra_files():  # every test here reads the CSVs and the report only, not the AS programs or plots
+        status = cli.main(["plan", str(path), "--out", str(root / name), "--quiet"])
     return {"path": path, "out": root / name, "status": status, "seconds": time.perf_counter() - started,
             "report": json.loads((root / name / "report.json").read_text(encoding="utf-8"))}
 
