@@ -73,9 +73,11 @@ PAPER = (ROOT / "cells" / "paper_table2.toml").read_text()
 B_LIMITS = "\n[robots.B.limits]\n"
 VARIANTS = {
     # B.JT1 turns from 11.31 deg (atan2(400, 2000)) to -37.41 deg (atan2(-1300, 1700)), 48.7 deg,
-    # in the raw 23.3 s, 2.1 deg/s on average; at most 0.4 deg/s it needs at least
-    # 48.7 / 0.4 = 121.8 s: the limit binds on most of the path.
-    "velocity-binds": PAPER + B_LIMITS + "velocity = [0.4, 130.0, 130.0, 300.0]\n",
+    # in the raw 23.3 s, 2.1 deg/s on average; at most 1.6 deg/s it needs at least
+    # 48.7 / 1.6 = 30.4 s, more than the raw run: the limit binds on most of the path.
+    # (1.6 deg/s, not a slower limit: the same binding limit with a program a third as long,
+    # so a third of the rows to write and re-check.)
+    "velocity-binds": PAPER + B_LIMITS + "velocity = [1.6, 130.0, 130.0, 300.0]\n",
     # gain 1 lets the distance drift by far more than 0.02 mm: the rigid-length re-plan must act.
     "tight-tolerance": PAPER.replace("distance_tolerance = 2.0", "distance_tolerance = 0.02")
                             .replace("gain = 20.0", "gain = 1.0"),
@@ -143,5 +145,5 @@ def test_durations_are_near_the_time_optimal_schedule_of_the_raw_path(name, allo
     # the two routes discretise differently (finite differences on the samples there, a C1
     # interpolant here): the program may come out a little under that optimum, never far
     assert 0.99 * optimum <= duration <= allowed * optimum, (duration, optimum)
-    if name == "velocity-binds":  # the limit binds: no faster than B.JT1's 48.7 deg turn at 0.4 deg/s
-        assert duration >= (raw[:, 5].max() - raw[:, 5].min()) / 0.4
+    if name == "velocity-binds":  # the limit binds: no faster than B.JT1's 48.7 deg turn at 1.6 deg/s
+        assert duration >= (raw[:, 5].max() - raw[:, 5].min()) / 1.6
