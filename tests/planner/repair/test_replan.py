@@ -193,7 +193,9 @@ def test_windows_too_narrow_for_any_path_do_not_raise(cell):
     # not an exception, and the input path handed back.
     tight = with_limits(cell, "A", position_min=[-6.4, -0.9, -28.42, 6.3], position_max=[8.2, 12.8, -27.0, 65.7])
     tight = with_limits(tight, "B", position_min=[-37.5, 9.0, -28.42, 168.6], position_max=[11.4, 13.6, -26.8, 291.2])
-    a, b, gamma = straight_path(tight, 401)
+    # 51 samples, not 401: the same straight path and the same windows (B.JT2's dip below 9.0 deg
+    # is seen at this resolution too), so ipopt still finds none, in a quarter of the time
+    a, b, gamma = straight_path(tight, 51)
     result = replan_ranges(tight, a, b, gamma)
     assert result.status in ("infeasible", "failed")
     assert "ipopt" in result.message
