@@ -10,12 +10,13 @@ compared with a phase-plane optimum computed there from raw.csv alone (no projec
 from __future__ import annotations
 
 import json
+import tomllib
 
 import numpy as np
 import pytest
 
 import cli
-from tests.first_principles import optimum_of_raw, pace_use_of_program, read_csv, recheck
+from tests.first_principles import limits_of, optimum_of_raw, pace_use_of_program, read_csv, recheck
 from tests.helpers import without_extra_files
 
 pytestmark = pytest.mark.slow  # eight cells planned end to end (module fixture)
@@ -104,10 +105,32 @@ def planned(tmp_path_factory):
     return _Lazy(plan_one)
 
 
+def _optimum_inputs(cell_path, raw_csv) -> tuple:
+    """Everything optimum_of_raw reads: raw.csv's bytes and each robot's velocity and
+    acceleration limits and programmed speed (jerk limits are not among them: it is jerk-free)."""
+    cell = tomllib.loads(cell_path.read_text())
+    robots = tuple((tuple(limits_of(cell, n)["velocity"]), tuple(limits_of(cell, n)["acceleration"]),
+                    cell["robots"][n]["speed"]) for n in "AB")
+    return raw_csv.read_bytes(), robots
+
+
 @pytest.fixture(scope="module")
 def optimum(planned):
-    """Independent phase-plane optimum (s) of each cell's raw path, jerk-free, v1.1 pace cap."""
-    return _Lazy(lambda name: optimum_of_raw(planned[name][0], planned[name][1] / "raw.csv"))
+    """Independent phase-plane optimum (s) of each cell's raw path, jerk-free, v1.1 pace cap.
+
+    Computed once per distinct input: a jerk cell whose raw.csv and velocity and acceleration
+    limits are the brisk cell's of its period has, by construction, the same optimum, so it is
+    the same call's result, not a second identical phase-plane pass."""
+    by_inputs: dict = {}
+
+    def compute(name):
+        cell, folder, _ = planned[name]
+        key = _optimum_inputs(cell, folder / "raw.csv")
+        if key not in by_inputs:
+            by_inputs[key] = optimum_of_raw(cell, folder / "raw.csv")
+        return by_inputs[key]
+
+    return _Lazy(compute)
 
 
 @pytest.mark.parametrize("name", sorted(CELLS))
