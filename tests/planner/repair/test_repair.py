@@ -86,9 +86,13 @@ VARIANTS = {
     "period-4ms": PAPER.replace("sample_time = 0.001", "sample_time = 0.004")
                        .replace("distance_tolerance = 2.0", "distance_tolerance = 5.0"),
     "jerk-limits": PAPER + B_LIMITS + "jerk = [2000.0, 2000.0, 2000.0, 5000.0]\n",
-    # B.JT2 runs from +9.24 deg at the start down to +1.17 deg near t = 3.2 s and up to +13.50 deg
+    # B.JT2 runs from +9.24 deg at the start down to +1.16 deg near t = 3.19 s and up to +13.50 deg
     # at the goal: a +5 deg stop leaves start and goal inside and only the casadi re-plan can help.
-    "range-replan": PAPER + B_LIMITS + "position_min = [-180.0, 5.0, -100.0, -360.0]\n",
+    # At 4 ms, not 1 ms: the same path (those three angles agree to 0.001 deg) and the same
+    # repairs in the same order (rigid-length, joint-range, retime), a quarter of the samples
+    # for the re-plan, the re-timing and the re-check.
+    "range-replan": PAPER.replace("sample_time = 0.001", "sample_time = 0.004")
+                    + B_LIMITS + "position_min = [-180.0, 5.0, -100.0, -360.0]\n",
 }
 
 
