@@ -73,9 +73,11 @@ PAPER = (ROOT / "cells" / "paper_table2.toml").read_text()
 B_LIMITS = "\n[robots.B.limits]\n"
 VARIANTS = {
     # B.JT1 turns from 11.31 deg (atan2(400, 2000)) to -37.41 deg (atan2(-1300, 1700)), 48.7 deg,
-    # in the raw 23.3 s, 2.1 deg/s on average; at most 0.4 deg/s it needs at least
-    # 48.7 / 0.4 = 121.8 s: the limit binds on most of the path.
-    "velocity-binds": PAPER + B_LIMITS + "velocity = [0.4, 130.0, 130.0, 300.0]\n",
+    # in the raw 23.3 s, 2.1 deg/s on average; at most 1.6 deg/s it needs at least
+    # 48.7 / 1.6 = 30.4 s, more than the raw run: the limit binds on most of the path.
+    # (1.6 deg/s, not a slower limit: the same binding limit with a program a third as long,
+    # so a third of the rows to write and re-check.)
+    "velocity-binds": PAPER + B_LIMITS + "velocity = [1.6, 130.0, 130.0, 300.0]\n",
     # gain 1 lets the distance drift by far more than 0.02 mm: the rigid-length re-plan must act.
     "tight-tolerance": PAPER.replace("distance_tolerance = 2.0", "distance_tolerance = 0.02")
                             .replace("gain = 20.0", "gain = 1.0"),
@@ -84,9 +86,13 @@ VARIANTS = {
     "period-4ms": PAPER.replace("sample_time = 0.001", "sample_time = 0.004")
                        .replace("distance_tolerance = 2.0", "distance_tolerance = 5.0"),
     "jerk-limits": PAPER + B_LIMITS + "jerk = [2000.0, 2000.0, 2000.0, 5000.0]\n",
-    # B.JT2 runs from +9.24 deg at the start down to +1.17 deg near t = 3.2 s and up to +13.50 deg
+    # B.JT2 runs from +9.24 deg at the start down to +1.16 deg near t = 3.19 s and up to +13.50 deg
     # at the goal: a +5 deg stop leaves start and goal inside and only the casadi re-plan can help.
-    "range-replan": PAPER + B_LIMITS + "position_min = [-180.0, 5.0, -100.0, -360.0]\n",
+    # At 4 ms, not 1 ms: the same path (those three angles agree to 0.001 deg) and the same
+    # repairs in the same order (rigid-length, joint-range, retime), a quarter of the samples
+    # for the re-plan, the re-timing and the re-check.
+    "range-replan": PAPER.replace("sample_time = 0.001", "sample_time = 0.004")
+                    + B_LIMITS + "position_min = [-180.0, 5.0, -100.0, -360.0]\n",
 }
 
 
@@ -143,5 +149,5 @@ def test_durations_are_near_the_time_optimal_schedule_of_the_raw_path(name, allo
     # the two routes discretise differently (finite differences on the samples there, a C1
     # interpolant here): the program may come out a little under that optimum, never far
     assert 0.99 * optimum <= duration <= allowed * optimum, (duration, optimum)
-    if name == "velocity-binds":  # the limit binds: no faster than B.JT1's 48.7 deg turn at 0.4 deg/s
-        assert duration >= (raw[:, 5].max() - raw[:, 5].min()) / 0.4
+    if name == "velocity-binds":  # the limit binds: no faster than B.JT1's 48.7 deg turn at 1.6 deg/s
+        assert duration >= (raw[:, 5].max() - raw[:, 5].min()) / 1.6
