@@ -20,8 +20,8 @@ from limits.clearance import (ArmPlacement, ClearanceStepper, Obstacle, PartBox,
 from limits.geometry import NOMINAL_ZD130S
 from limits.models import ZD130S
 from planner.cell import load_cell
-from planner.pipeline import plan
 from planner.raw import generate_raw
+from tests.first_principles import read_csv
 from tests.helpers import CELLS_DIR
 from tests.station import paper_station_cell
 
@@ -41,14 +41,22 @@ def _same(station: Station, joints: np.ndarray) -> None:
 
 
 @pytest.fixture(scope="module")
-def planned_bundled():
-    """(name, station, raw joints, program joints or None) of every bundled cell, planned once."""
+def planned_bundled(planned):
+    """(name, station, raw joints, program joints or None) of every bundled cell, from the
+    session's one plan of each (its raw.csv and program.csv: any joints serve, as both routines
+    are compared on the same rows)."""
     out = []
     for path in BUNDLED:
-        cell = load_cell(path)
-        result = plan(cell)
-        program = None if result.program is None else result.program.joints
-        out.append((path.stem, cell.station, result.raw.trajectory.joints, program))
+        code, folder = planned(path)
+        assert code in (0, 1)
+        joints = [f"{robot}.jt{j}" for robot in "AB" for j in range(1, 5)]
+
+        def columns(name):
+            header, rows = read_csv(folder / name)
+            return rows[:, [header.index(c) for c in joints]]
+
+        program = columns("program.csv") if (folder / "program.csv").exists() else None
+        out.append((path.stem, load_cell(path).station, columns("raw.csv"), program))
     return out
 
 
