@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -33,6 +34,17 @@ def without_extra_files():
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(folder, "extra_files", lambda plan: {})
         yield
+
+
+#: ``python -c`` running ``cli.main`` as ``cli.py`` does (the same argv after it, the same exit
+#: status) but without the AS programs and plots, as ``without_extra_files`` does in-process: for
+#: the subprocess tests whose point is the folder's writing (at once from many processes, under a
+#: long name), not those files.
+CLI_WITHOUT_EXTRA_FILES = [
+    sys.executable, "-c",
+    f"import sys; sys.path.insert(0, {str(ROOT)!r}); import cli; from planner.export import folder; "
+    "folder.extra_files = lambda plan: {}; sys.exit(cli.main())",
+]
 
 
 #: A 30 mm move of both robots together (about 0.1 s of planning at 100 mm/s): the cell of the

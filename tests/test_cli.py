@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 
 import cli
+from tests.helpers import without_extra_files
 
 ROOT = Path(__file__).resolve().parents[1]
 BAD = ROOT / "tests" / "fixtures" / "bad"
@@ -236,10 +237,9 @@ def test_check_with_repair_prints_a_verdict_first(capsys):
 
 
 @pytest.fixture(scope="module")
-def slow_plan(tmp_path_factory):
-    out = tmp_path_factory.mktemp("slow") / "run"
-    code = cli.main(["plan", str(SLOW), "--out", str(out), "--no-repair", "--quiet"])
-    return code, out
+def slow_plan(planned):
+    # the session's ``cli.py plan --no-repair`` of the slow pair (its folder only read here)
+    return planned(SLOW, repair=False)
 
 
 @pytest.fixture(scope="module")
@@ -299,7 +299,16 @@ def test_plan_of_a_no_go_cell_writes_raw_and_report_but_no_program(paper_raw_pla
     assert rows.shape[0] == round(report["raw"]["duration_s"] / 0.001) + 1
 
 
-def test_plan_twice_replaces_the_folder_whole(capsys, tmp_path):
+@pytest.fixture()
+def no_extra_files():
+    """Plans without the AS programs and plots (about 1 CPU s a plan saved): the folder rules
+    below hold for whatever files the tool writes, and those files are drawn and tested in
+    tests/planner/export and on the session's ``planned`` folders."""
+    with without_extra_files():
+        yield
+
+
+def test_plan_twice_replaces_the_folder_whole(capsys, tmp_path, no_extra_files):
     out = tmp_path / "run"
     assert run(capsys, "plan", SLOW, "--out", out, "--no-repair", "--quiet")[0] == 0
     assert (out / "program.csv").exists()
@@ -310,7 +319,7 @@ def test_plan_twice_replaces_the_folder_whole(capsys, tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["run"]
 
 
-def test_a_file_of_the_users_in_a_previous_output_is_kept_and_needs_force(capsys, tmp_path):
+def test_a_file_of_the_users_in_a_previous_output_is_kept_and_needs_force(capsys, tmp_path, no_extra_files):
     # Behaviour changed: a re-plan used to replace the whole folder, deleting the user's file.
     out = tmp_path / "run"
     assert run(capsys, "plan", SLOW, "--out", out, "--no-repair", "--quiet")[0] == 0

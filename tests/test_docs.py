@@ -117,12 +117,12 @@ def test_help_names_the_installed_command(capsys):
     assert re.search(r'^coordmotion = "cli:main"$', pyproject, flags=re.MULTILINE)
 
 
-def test_generated_files_point_inside_the_repository():
-    from planner.cell import load_cell
-    from planner.export import plan_files
-    from planner.pipeline import plan
-
-    files = plan_files(plan(load_cell(ROOT / "cells" / "paper_table2.toml")))
+def test_generated_files_point_inside_the_repository(planned):
+    # the files of the session's ``cli.py plan`` of the paper cell, read back (not planned again)
+    code, out = planned(ROOT / "cells" / "paper_table2.toml")
+    assert code == 0  # a go: the AS programs are among the files
+    files = {p.name: (p.read_bytes() if p.suffix == ".png" else p.read_text(encoding="utf-8"))
+             for p in out.iterdir()}
     assert {"A.as", "B.as", "report.json"} <= set(files)
     for name, content in files.items():
         if isinstance(content, bytes):

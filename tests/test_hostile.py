@@ -17,6 +17,8 @@ from pathlib import Path
 
 import pytest
 
+from tests.helpers import CLI_WITHOUT_EXTRA_FILES
+
 ROOT = Path(__file__).resolve().parents[1]
 HOSTILE = ROOT / "tests" / "fixtures" / "hostile"
 SLOW = ROOT / "tests" / "fixtures" / "good" / "slow_pair.toml"  # go on the raw generator, 4 s
@@ -186,7 +188,10 @@ def test_stdout_on_a_full_device_is_a_clear_input_error(tmp_path):
 
 def test_an_out_name_of_240_characters_works(tmp_path):
     out = "o" * 240
-    result = cli("plan", SLOW, "--out", out, "--no-repair", "--quiet", cwd=tmp_path)
+    # without the AS programs and plots (about 1 CPU s): the long name is the folder's and its
+    # hidden siblings', whichever files go in
+    result = subprocess.run([*CLI_WITHOUT_EXTRA_FILES, "plan", str(SLOW), "--out", out, "--no-repair", "--quiet"],
+                            cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, timeout=TIMEOUT_S)
     assert result.returncode == 0, result.stderr
     assert [p.name for p in tmp_path.iterdir()] == [out]
     assert (tmp_path / out / "program.csv").exists()
@@ -202,10 +207,12 @@ def test_a_parent_that_is_a_file_is_named(tmp_path):
     assert tree(tmp_path) == before
 
 
-def test_a_program_csv_with_a_byte_order_mark_is_accepted(tmp_path):
-    assert cli("plan", SLOW, "--out", "run", "--no-repair", "--quiet", cwd=tmp_path).returncode == 0
+def test_a_program_csv_with_a_byte_order_mark_is_accepted(tmp_path, planned):
+    # the program of the session's ``cli.py plan --no-repair`` of the slow pair, not planned again
+    code, run = planned(SLOW, repair=False)
+    assert code == 0
     csv = tmp_path / "bom.csv"
-    csv.write_bytes(b"\xef\xbb\xbf" + (tmp_path / "run" / "program.csv").read_bytes())
+    csv.write_bytes(b"\xef\xbb\xbf" + (run / "program.csv").read_bytes())
     result = cli("verify", SLOW, csv.name, cwd=tmp_path)
     assert result.returncode == 0, result.stderr
     assert result.stdout.startswith(b"GO")

@@ -18,7 +18,7 @@ from hypothesis import strategies as st
 
 import cli
 from tests.first_principles import recheck
-from tests.helpers import ROOT, random_cell_text
+from tests.helpers import ROOT, random_cell_text, without_extra_files
 
 @pytest.mark.slow
 @settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
@@ -144,7 +144,10 @@ def test_a_partial_folder_left_by_a_killed_writer_is_removed_by_the_next_plan(tm
     alive = tmp_path / partial_name(out, os.getpid(), "x2")  # a writer still running: left alone
     alive.mkdir()
     assert stale.name.startswith(".") and len(stale.name) < 40
-    assert cli.main(["plan", str(ROOT / "cells" / "cycle_4ms.toml"), "--out", str(out), "--quiet"]) == 0
+    # the next plan without its AS programs and plots (about 1 CPU s): the clean-up of stale
+    # hidden folders comes with writing any folder, whatever files it holds
+    with without_extra_files():
+        assert cli.main(["plan", str(ROOT / "cells" / "cycle_4ms.toml"), "--out", str(out), "--quiet"]) == 0
     assert not stale.exists()
     assert alive.exists()
     assert (out / "program.csv").exists()

@@ -7,14 +7,13 @@ from __future__ import annotations
 import json
 import os
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
 import cli
 from planner import export
-from tests.helpers import ROOT
+from tests.helpers import CLI_WITHOUT_EXTRA_FILES, ROOT
 
 SLOW = ROOT / "tests" / "fixtures" / "good" / "slow_pair.toml"
 FILES = {"raw.csv": "1\n", "report.json": "{}\n", "program.csv": "2\n"}
@@ -150,7 +149,9 @@ def test_plan_refuses_a_foreign_folder_before_any_work(capsys, tmp_path, monkeyp
 
 @pytest.mark.slow
 def test_eight_concurrent_plans_into_one_folder_all_succeed(tmp_path):
-    command = [sys.executable, str(ROOT / "cli.py"), "plan", str(SLOW), "--out", "run", "--no-repair", "--quiet"]
+    # eight processes writing one folder at once; without the AS programs and plots (about 1 CPU
+    # s each): the race is in write_folder, which the plots only come before
+    command = [*CLI_WITHOUT_EXTRA_FILES, "plan", str(SLOW), "--out", "run", "--no-repair", "--quiet"]
     runs = [subprocess.Popen(command, cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
             for _ in range(8)]
     results = [(p.wait(timeout=120), p.stderr.read().decode()) for p in runs]
