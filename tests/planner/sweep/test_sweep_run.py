@@ -240,7 +240,9 @@ def test_a_killed_sweep_resumes_to_the_same_files(tmp_path):
             '[[axis]]\nkey = "robots.A.speed"\nvalues = [10.0, 12.0]\n')
     sweep = make_sweep(tmp_path, body, dt=0.001, speed=10.0)  # 3 s of motion, ~0.2 s a point
     whole = tmp_path / "whole"
-    run_sweep(sweep, whole, workers=1, progress=False)
+    # the uninterrupted reference in this process: every engine writes the same files (the pool
+    # and Dask test), and a pool's start here would only add CPU
+    run_sweep(sweep, whole, workers=0, progress=False)
     out = tmp_path / "killed"
     command = [sys.executable, "cli.py", "sweep", str(sweep), "--out", str(out), "--workers", "1", "--quiet"]
     proc = subprocess.Popen(command, cwd=ROOT, start_new_session=True,
