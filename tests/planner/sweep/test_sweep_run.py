@@ -74,24 +74,6 @@ def serial_run(four, tmp_path_factory):
     return run_sweep(four, out, workers=0, progress=False), out
 
 
-@pytest.fixture(scope="module")
-def dask_cluster():
-    """One Dask LocalCluster of two worker processes for the tests that only need a cluster to
-    send points to (its start, ~2 CPU s a worker, paid once): built as run_dask builds its own,
-    with no rerun of a point whose worker died. The test of a worker's death keeps its own
-    ``scheduler="local"`` cluster, since it kills a worker and its killer looks for fresh ones."""
-    import dask
-    from distributed import LocalCluster
-
-    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
-        # the dashboard on a free port: the default 8787 would push run_dask's own cluster,
-        # started beside this one, to another port with a warning
-        cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                               dashboard_address=":0", silence_logs=40)
-        yield cluster.scheduler_address
-        cluster.close()
-
-
 def rows(out: Path) -> list[dict]:
     import csv
 
@@ -152,14 +134,14 @@ def test_worst_use_skips_a_limit_that_is_not_set():
 
 
 @pytest.mark.slow
-def test_pool_and_dask_give_the_same_files_as_serial(serial_run, four, tmp_path, dask_cluster):
+def test_pool_and_dask_give_the_same_files_as_serial(serial_run, four, tmp_path):
     _, serial_out = serial_run
     expected = final_files(serial_out)
     pool_out = tmp_path / "pool"
     run_sweep(four, pool_out, workers=2, progress=False)
     assert final_files(pool_out) == expected
     dask_out = tmp_path / "dask"
-    run_sweep(four, dask_out, workers=2, scheduler=dask_cluster, progress=False)
+    run_sweep(four, dask_out, workers=2, scheduler="local", progress=False)
     assert final_files(dask_out) == expected
 
 
@@ -322,11 +304,9 @@ def test_cli_sweep_exit_status_and_plain_progress_lines(four, tmp_path, capsys):
 
 
 @pytest.mark.slow
-def test_dask_gives_up_a_point_past_its_timeout_and_goes_on(tmp_path, dask_cluster):
-    # on the shared cluster: the point out of time is cancelled and its worker restarted (a
-    # LocalCluster's workers have nannies), so the cluster is whole again for the next test
+def test_dask_gives_up_a_point_past_its_timeout_and_goes_on(tmp_path):
     sweep = make_sweep(tmp_path, SLOW_THEN_FAST, dt=0.001, speed=0.1)
-    run_sweep(sweep, tmp_path / "out", workers=1, scheduler=dask_cluster, point_timeout=1.0, progress=False)
+    run_sweep(sweep, tmp_path / "out", workers=1, scheduler="local", point_timeout=1.0, progress=False)
     table = rows(tmp_path / "out")
     assert [r["verdict"] for r in table] == ["error", "no-go"]
     assert "--point-timeout 1 s" in table[0]["reason"]
