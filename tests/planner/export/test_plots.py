@@ -26,13 +26,6 @@ def cell():
     return load_cell(PAPER_CELL)
 
 
-@pytest.fixture(scope="module")
-def coarse_cell(cell):
-    """The paper cell at 10 ms: 401 rows for a 4 s motion, not 4001, for the tests of how the
-    figures are drawn (about a third less CPU a figure; the drawing does not depend on the period)."""
-    return replace(cell, sample_time=0.01)
-
-
 def trajectory(cell, joints: np.ndarray) -> Trajectory:
     tcp_a, tcp_b = tcp_of_joints(cell, joints)
     length = np.linalg.norm(tcp_b[:, :3] + cell.b_in_a - tcp_a[:, :3], axis=1)
@@ -67,8 +60,8 @@ def png_ok(data: bytes) -> None:
     assert len(data) > 20_000  # a drawn figure, not an empty canvas
 
 
-def test_go_and_no_go_figures_are_pngs_and_repeatable(coarse_cell):
-    limited = with_cell_limit(coarse_cell)
+def test_go_and_no_go_figures_are_pngs_and_repeatable(cell):
+    limited = with_cell_limit(cell)
     raw, prog = raw_and_program(limited)
     go = Plan(limited, RawRun(raw, [], True), prog, [])
     nogo = Plan(limited, RawRun(raw, [], True), None, [],
@@ -152,14 +145,14 @@ def test_object_lines_spread_along_the_motion_not_the_clock():
     assert plots.object_rows(np.zeros((5, 2)), np.ones((5, 2)), 7).tolist() == [0]
 
 
-def test_legends_sit_outside_the_plotted_motion(coarse_cell):
+def test_legends_sit_outside_the_plotted_motion(cell):
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    raw, prog = raw_and_program(coarse_cell)
-    plan = Plan(coarse_cell, RawRun(raw, [], True), prog, [])
+    raw, prog = raw_and_program(cell)
+    plan = Plan(cell, RawRun(raw, [], True), prog, [])
     joints = plots._joints_figure(plt, plan)
     xy = plots._xy_figure(plt, plan)
     try:
