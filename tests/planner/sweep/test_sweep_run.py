@@ -222,7 +222,9 @@ def test_a_killed_sweep_resumes_to_the_same_files(tmp_path):
             '[[axis]]\nkey = "robots.A.speed"\nvalues = [10.0, 12.0]\n')
     sweep = make_sweep(tmp_path, body, dt=0.001, speed=10.0)  # 3 s of motion, ~0.2 s a point
     whole = tmp_path / "whole"
-    run_sweep(sweep, whole, workers=1, progress=False)
+    # the uninterrupted reference in this process: every engine writes the same files (the pool
+    # and Dask test), and a pool's start here would only add CPU
+    run_sweep(sweep, whole, workers=0, progress=False)
     out = tmp_path / "killed"
     command = [sys.executable, "cli.py", "sweep", str(sweep), "--out", str(out), "--workers", "1", "--quiet"]
     proc = subprocess.Popen(command, cwd=ROOT, start_new_session=True,
@@ -291,7 +293,9 @@ def test_cli_sweep_bad_input_is_exit_2_with_file_and_key(four, tmp_path, capsys)
 
 
 def test_cli_sweep_exit_status_and_plain_progress_lines(four, tmp_path, capsys):
-    assert cli.main(["sweep", str(four), "--out", str(tmp_path / "o"), "--workers", "1"]) == 0  # a go point
+    # in this process (--workers 0): the exit status and the progress lines do not depend on the
+    # engine, and the pool's start (~1 CPU s) is paid by the pool's own tests
+    assert cli.main(["sweep", str(four), "--out", str(tmp_path / "o"), "--workers", "0"]) == 0  # a go point
     captured = capsys.readouterr()
     assert "fastest go point: 0" in captured.out
     assert "sweep: 4/4 points, go 1, no-go 1, error 2" in captured.err  # not a terminal: plain lines
