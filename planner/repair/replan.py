@@ -175,6 +175,10 @@ def _replan(cell: Cell, a_in_za, b_in_za, gamma, margin_deg: float, knots: int, 
     bands = {name: _band(cell, name, ref_joints[[0, -1], 4 * i: 4 * i + 4], margin_deg) for i, name in enumerate(ROBOTS)}
 
     n = a_in.shape[0]
+    if n < 3:  # a motion of one or two samples (goals at the starts): start and goal are kept
+        return _unchanged(a_in, b_in, g_in, Status.INFEASIBLE,
+                          f"the path is its start and goal only ({n} sample{'s' if n > 1 else ''}): "
+                          "a re-plan keeps both, so there is nothing between them to move")
     knot_index = np.unique(np.round(np.linspace(0, n - 1, min(int(knots), n))).astype(int))
     if knot_index.size < 3:
         return _unchanged(a_in, b_in, g_in, Status.FAILED, f"a path of {n} samples leaves no interior knot")
@@ -271,8 +275,8 @@ def _check_arrays(a_in_za, b_in_za, gamma) -> tuple[np.ndarray, np.ndarray, np.n
     a = np.asarray(a_in_za, dtype=np.float64)
     b = np.asarray(b_in_za, dtype=np.float64)
     g = np.asarray(gamma, dtype=np.float64)
-    if a.ndim != 2 or a.shape[1] != 3 or a.shape[0] < 3:
-        raise ValueError(f"a_in_za must have shape (N, 3) with N >= 3, got {a.shape}")
+    if a.ndim != 2 or a.shape[1] != 3 or a.shape[0] < 1:
+        raise ValueError(f"a_in_za must have shape (N, 3) with N >= 1, got {a.shape}")
     if b.shape != a.shape:
         raise ValueError(f"b_in_za must have the shape of a_in_za {a.shape}, got {b.shape}")
     if g.shape != (a.shape[0], 2):

@@ -203,8 +203,10 @@ def test_windows_too_narrow_for_any_path_do_not_raise(cell):
 
 
 @pytest.mark.parametrize("shape_a, shape_b, shape_g", [((10, 2), (10, 3), (10, 2)), ((10, 3), (9, 3), (10, 2)),
-                                                       ((10, 3), (10, 3), (10, 1)), ((2, 3), (2, 3), (2, 2))])
+                                                       ((10, 3), (10, 3), (10, 1)), ((0, 3), (0, 3), (0, 2))])
 def test_bad_shapes_raise_value_error(cell, shape_a, shape_b, shape_g):
+    # (a path of one or two samples is no longer a bad shape: a motionless cell has one, and its
+    # re-plan is "infeasible" with the reason, tests/planner/repair/test_motionless_replan.py)
     with pytest.raises(ValueError, match="shape"):
         replan_ranges(cell, np.zeros(shape_a), np.ones(shape_b), np.zeros(shape_g))
 
