@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from limits.checks import PairLimits, finite_differences
+from limits.checks import PairLimits, finite_differences, rates_at_times
 from limits.models import JOINT_COUNT
 from limits.tolerances import BINDING_USE
 
@@ -48,9 +48,8 @@ def program_binding(joints_deg: np.ndarray, limits: PairLimits, sample_time: flo
                     extra: dict[Key, np.ndarray] | None = None, block_rows: int = BINDING_BLOCK_ROWS) -> list[dict]:
     """``binding(joint_uses(...) | extra)`` in blocks of rows: the same entries, to the last bit.
 
-    Every use is the same float as in :func:`joint_uses` (the finite differences of
-    :func:`~limits.checks.finite_differences` from the same rows, in the same order: a block
-    takes the program's rows T-3 .. T with the first row repeated before the start), and the
+    Every use is the same float as in :func:`joint_uses` (the block's rates by
+    :func:`~limits.checks.rates_at_times`, the rule of finite_differences), and the
     keys keep their order, so each row's top limit and ties fall the same way. ``extra``: further
     uses per row (M,), e.g. the pace cap's, after the joints' keys.
     """
@@ -63,12 +62,8 @@ def program_binding(joints_deg: np.ndarray, limits: PairLimits, sample_time: flo
     idle = 0
     for first in range(0, m, block_rows):
         last = min(first + block_rows, m)
-        pad = q[np.clip(np.arange(first - 3, last), 0, m - 1)]  # the padded rows first .. last+2
-        v = np.diff(pad, axis=0) / sample_time                  # v[k]: padded index first + k
-        a = np.diff(v, axis=0) / sample_time
-        j = np.diff(a, axis=0) / sample_time
         rows = last - first
-        values = {"velocity": v[2:2 + rows], "acceleration": a[1:1 + rows], "jerk": j[:rows]}
+        values = dict(zip(("velocity", "acceleration", "jerk"), rates_at_times(q, first, last, sample_time)))
         table = np.empty((len(keys), rows))
         for i, (_, col, kind, limit) in enumerate(joint_keys):
             np.divide(np.abs(values[kind][:, col]), limit, out=table[i])

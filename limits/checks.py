@@ -231,10 +231,24 @@ def finite_differences(joints_deg: np.ndarray, sample_time: float) -> tuple[np.n
     Row i of each belongs to time i * dt (rows M..M+2 are the rest after the program).
     """
     q = np.asarray(joints_deg, dtype=np.float64)
-    pad = np.concatenate([np.repeat(q[:1], 3, axis=0), q, np.repeat(q[-1:], 3, axis=0)])
-    v = np.diff(pad, axis=0) / sample_time  # v[i] belongs to pad row i + 1 -> time (i - 2) dt
-    a = np.diff(v, axis=0) / sample_time  # a[i] -> time (i - 1) dt
-    j = np.diff(a, axis=0) / sample_time  # j[i] -> time i dt
+    if q.shape[0] == 0:
+        return q.copy(), q.copy(), q.copy()
+    return rates_at_times(q, 0, q.shape[0] + 3, sample_time)
+
+
+def rates_at_times(q: np.ndarray, first: int, last: int, sample_time: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Rows ``first .. last-1`` (times t = row * dt, ``last`` at most M + 3) of
+    :func:`finite_differences` of joint rows q (M, n), M >= 1, without differencing the rest.
+
+    The rates at time T use rows T-3 .. T of the program padded with three copies of its first
+    row before and of its last row after; each value is the same float operation on the same
+    rows as over the whole program, so blocks of times give the whole result to the last bit.
+    """
+    m = q.shape[0]
+    pad = q[np.clip(np.arange(first - 3, last), 0, m - 1)]  # padded rows first .. last+2
+    v = np.diff(pad, axis=0) / sample_time                  # v[k]: time first + k - 2
+    a = np.diff(v, axis=0) / sample_time                    # a[k]: time first + k - 1
+    j = np.diff(a, axis=0) / sample_time                    # j[k]: time first + k
     return v[2:], a[1:], j
 
 
@@ -275,17 +289,12 @@ def check_program(joints_deg: np.ndarray, limits: PairLimits, sample_time: float
     m = q.shape[0]
     worst = _Worst()
     slack = 1.0 + LIMIT_RELATIVE_SLACK
-    rates = (("velocity", limits.velocity * slack, limits.velocity),
+    kinds = (("velocity", limits.velocity * slack, limits.velocity),
              ("acceleration", limits.acceleration * slack, limits.acceleration),
              ("jerk", limits.jerk * slack, limits.jerk))
-    # times 0 .. M+2: the derivatives at time T use rows T-3 .. T of the program padded with
-    # three copies of its first row before and of its last row after (q_pad index T .. T+3)
-    for first in range(0, m + 3, CHECK_BLOCK_ROWS):
+    for first in range(0, m + 3, CHECK_BLOCK_ROWS):  # times 0 .. M+2 (the rest after the program)
         last = min(first + CHECK_BLOCK_ROWS, m + 3)
-        pad = q[np.clip(np.arange(first - 3, last), 0, m - 1)]  # q_pad rows first .. last+2
-        v = np.diff(pad, axis=0) / sample_time
-        a = np.diff(v, axis=0) / sample_time
-        j = np.diff(a, axis=0) / sample_time  # times first .. last-1, as a[1:] and v[2:]
+        rates = rates_at_times(q, first, last, sample_time)
         if first < m:
             rows = q[first:min(last, m)]
             below = limits.position_min - rows
@@ -293,7 +302,7 @@ def check_program(joints_deg: np.ndarray, limits: PairLimits, sample_time: float
             _collect(worst, "position", np.maximum(below, above), rows, first, sample_time,
                      lambda c, k, below=below: (limits.position_min[c] if below[k, c] > 0
                                                 else limits.position_max[c]))
-        for (kind, bound, limit), values in zip(rates, (v[2:], a[1:], j)):
+        for (kind, bound, limit), values in zip(kinds, rates):
             size = np.abs(values)
             ratio = size / bound  # 0 under no limit (+inf)
             _collect(worst, kind, ratio - 1.0, size, first, sample_time, lambda c, k, lim=limit: lim[c])
