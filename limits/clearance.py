@@ -734,8 +734,9 @@ def clearance_violations(station: Station, joints_deg: np.ndarray, sample_time: 
         under = distance < station.clearance_mm
         for p in np.flatnonzero(under.any(axis=0)):
             first.setdefault(int(p), start + int(rows[np.argmax(under[:, p])]))
-    return [Violation(station.pairs[p][0], None, "clearance", first[p] * sample_time, float(least[p]),
-                      station.clearance_mm, against=station.pairs[p][1]) for p in sorted(first)]
+    findings = (ClearanceFinding(*station.pairs[p], first[p] * sample_time, float(least[p]), station.clearance_mm)
+                for p in sorted(first))
+    return [f.violation() for f in findings]
 
 
 def _measured_rows(station: Station, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
