@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import statistics
 import sys
 import time
 from pathlib import Path
@@ -60,13 +59,9 @@ def paper_station_and_program():
     return station, run.trajectory.joints, cell.sample_time
 
 
-def _stats(samples: list[float]) -> dict:
-    med = statistics.median(samples)
-    return {"median": med, "n": len(samples), "min": min(samples), "max": max(samples),
-            "spread_rel": (max(samples) - min(samples)) / med if med else None}
-
-
 def bench_clearance(station, joints, sample_time, repeats: int = 11, warm: int = 2) -> dict:
+    from benchmarks.run import _stats  # here, not at the top: run.py imports this module
+
     for _ in range(warm):
         clearance_findings(station, joints, sample_time)
     times = []
@@ -76,7 +71,7 @@ def bench_clearance(station, joints, sample_time, repeats: int = 11, warm: int =
         times.append((time.perf_counter() - t0) * 1e3)
     near = (result.distance_mm < result.horizon_mm).mean(axis=0)
     return {
-        "clearance_check_ms": _stats(times),
+        "clearance_check_ms": _stats(times),  # the runner's statistics, one home
         "samples": int(joints.shape[0]),
         "pairs": [f"{r or 'part'}-{against}" for r, against in result.pairs],
         "share_under_horizon": [round(float(x), 4) for x in near],
