@@ -4,6 +4,10 @@ At each sample of a program, the limit with the highest use (value / limit) is t
 sets the pace there if that use is at least :data:`~limits.tolerances.BINDING_USE`; otherwise
 no limit does (kind "none": time left on the table). ``share`` is the fraction of the
 program's samples each limit sets, largest first; the shares add up to 1.
+
+:func:`program_binding` is what the planner calls (in blocks of rows, whatever the program's
+length); :func:`joint_uses` and :func:`binding` are the same rule over whole arrays, kept as the
+readable form the blocked one is tested against.
 """
 
 from __future__ import annotations
