@@ -6,6 +6,8 @@ The cell file, the outputs and the exit statuses are the contract of docs/cell-f
     python cli.py plan CELL --out DIR [--no-repair] [--force]
     python cli.py verify CELL PROGRAM_CSV [--json]
     python cli.py sweep SWEEP.toml --out DIR [--workers N] [--scheduler ADDRESS] [--point-timeout S]
+    python cli.py example NAME [--out DIR]
+    python cli.py docs [--text]
 
 Exit status: 0 all go, 1 any no-go, 2 input error (the message names the file and the key),
 3 an internal error (one line; ``--traceback`` prints the whole traceback instead), or a
@@ -33,7 +35,13 @@ class InputError(Exception):
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="coordmotion", description=__doc__.split("\n\n")[0])
+    from planner.version import VERSION
+
+    p = argparse.ArgumentParser(prog="coordmotion", description=__doc__.split("\n\n")[0], epilog=(
+        "The cell file format (every key, default, range and unit): 'coordmotion docs' prints the "
+        "path of the shipped docs/cell-format.md, 'coordmotion docs --text' its text. "
+        "'coordmotion example paper_table2 --out DIR' writes an example cell to start from."))
+    p.add_argument("--version", action="version", version=f"coordmotion {VERSION}")
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("--traceback", action="store_true",
                         help="on an internal error (exit 3), print the whole traceback, not one line")
@@ -57,8 +65,11 @@ def _parser() -> argparse.ArgumentParser:
     v = sub.add_parser("verify", parents=[common], help="check a joint program someone already has against a cell's limits")
     v.add_argument("cell", metavar="CELL")
     v.add_argument("program", metavar="PROGRAM_CSV")
-    v.add_argument("--json", action="store_true")
+    v.add_argument("--json", action="store_true",
+                   help="print the result as one JSON object (schema coordmotion.verify/1: "
+                        "planner/schemas/verify.schema.json, docs/schemas.md) instead of text")
     _sweep_parser(sub, common)
+    _shipped_parsers(sub, common)
     return p
 
 
@@ -74,6 +85,8 @@ def main(argv: list[str] | None = None) -> int:
             return _plan(args)
         if args.command == "sweep":
             return _sweep(args)
+        if args.command in ("example", "docs"):
+            return _shipped(args)
         return _verify(args)
     except (CellError, InputError, OutputFolderError) as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -101,6 +114,10 @@ def _emit_json_error(args, message: str) -> None:
 
     cells = args.cells if args.command == "check" else [args.cell]
     data = [error_dict(path, message) for path in cells]
+    if args.command == "verify":
+        from planner.schemas import VERIFY_SCHEMA_ID
+
+        data[0]["schema"] = VERIFY_SCHEMA_ID
     try:
         _emit(json.dumps(data[0] if len(data) == 1 else data, indent=2, allow_nan=False))
     except InputError:  # stdout itself failed: the message is on stderr already
@@ -247,6 +264,33 @@ def _sweep(args) -> int:
         raise InputError(f"{args.out}: cannot write there ({exc.strerror or exc})") from None
     _emit(outcome.summary.rstrip("\n") + f"\nwrote results.csv, summary.txt, map.png to {args.out}")
     return EXIT_GO if outcome.best is not None else EXIT_NO_GO
+
+
+# --- what the package ships: example cells, the docs (planner/shipped.py) ------------------
+
+def _shipped_parsers(sub, common) -> None:
+    from planner.shipped import example_names
+
+    e = sub.add_parser("example", parents=[common], help="write one of the example cells to start from",
+                       description="Write an example cell as DIR/NAME.toml (never over a file that is there).")
+    e.add_argument("name", metavar="NAME", help=f"one of: {', '.join(example_names())}")
+    e.add_argument("--out", default=".", metavar="DIR", help="the folder to write it into (default: here)")
+    d = sub.add_parser("docs", parents=[common], help="where the cell file format is documented (docs/cell-format.md)")
+    d.add_argument("--text", action="store_true", help="print the cell format's text instead of its path")
+
+
+def _shipped(args) -> int:
+    from planner.shipped import ExampleError, cell_format, copy_example
+
+    if args.command == "docs":
+        _emit(cell_format().read_text(encoding="utf-8").rstrip("\n") if args.text else str(cell_format()))
+        return EXIT_GO
+    try:
+        target = copy_example(args.name, args.out)
+    except ExampleError as exc:
+        raise InputError(str(exc)) from None
+    _emit(f"wrote {target}; check it with: coordmotion check {target}")
+    return EXIT_GO
 
 
 if __name__ == "__main__":

@@ -20,6 +20,7 @@ from planner.cell import Cell
 from planner.pair import distance_change_of_joints, program_of_joints
 from planner.report.json import json_ready, peaks
 from planner.report.reasons import reason_text
+from planner.schemas import VERIFY_SCHEMA_ID
 from planner.types import Trajectory
 
 
@@ -69,6 +70,7 @@ class Verification:
 
     def as_dict(self) -> dict:
         return json_ready({
+            "schema": VERIFY_SCHEMA_ID,  # planner/schemas/verify.schema.json
             "cell": self.cell.name,
             "verdict": "go" if self.go else "no-go",
             "duration_s": self.program.duration_s,

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from planner.cell import CellError, parse_cell
+from planner.shipped import schema_uri
 from planner.sweep import results as files
 from planner.sweep.engines import default_workers, run_dask, run_pool, run_serial
 from planner.sweep.grid import point_data, points
@@ -148,4 +149,5 @@ def best_cell_text(sweep: Sweep, best: PointResult, point_values: tuple[float, .
     header = (f"The fastest go point of the sweep {Path(sweep.path).name} (point {best.point}, "
               f"{best.duration_s:g} s):\n{point_text(sweep, point_values)}.\n"
               f"The rest is the base cell {Path(sweep.cell_path).name}.")
-    return dumps({"name": data.pop("name"), **data}, header)
+    # the editor's schema comment (docs/schemas.md), pointing at this installation's cell schema
+    return f"#:schema {schema_uri()}\n" + dumps({"name": data.pop("name"), **data}, header)
