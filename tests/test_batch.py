@@ -97,8 +97,8 @@ def test_junit_time_is_the_wall_time_of_each_check_not_the_motion(batch):
     cases = root.find("testsuite").findall("testcase")
     # one tick between the two clock readings of each cell; slow_pair's motion lasts 4 s
     assert [float(c.get("time")) for c in cases] == [TICK_S] * 4
-    props = {p.get("name"): p.get("value") for p in cases[0].find("properties")}
-    assert props["verdict"] == "go" and props["duration_s"] == "4.000"
+    figures = figures_of(cases[0])
+    assert figures["verdict"] == "go" and figures["duration_s"] == "4.000"
 
 
 def test_junit_no_go_is_a_failure_and_invalid_an_error(batch):
@@ -108,8 +108,14 @@ def test_junit_no_go_is_a_failure_and_invalid_an_error(batch):
     assert [c.find("error") is not None for c in cases] == [False, False, False, True]
     assert "robot A JT1" in cases[1].find("failure").get("message")
     assert "robots.B.gain" in cases[3].find("error").get("message")
-    verdicts = [{p.get("name"): p.get("value") for p in c.find("properties")}["verdict"] for c in cases]
-    assert verdicts == ["go", "no-go", "go", "error"]
+    assert [figures_of(c)["verdict"] for c in cases] == ["go", "no-go", "go", "error"]
+    assert all(c.find("properties") is None for c in cases)  # at the suite level only (junit-10)
+
+
+def figures_of(case) -> dict:
+    """The "name: value" lines that start a test case's system-out, up to the first blank line."""
+    head = case.find("system-out").text.split("\n\n")[0]
+    return dict(line.split(": ", 1) for line in head.splitlines())
 
 
 def test_binding_property_follows_the_report_when_it_has_one():
@@ -119,6 +125,11 @@ def test_binding_property_follows_the_report_when_it_has_one():
     report = {"final": {"binding": [{"robot": "B", "joint": 2, "kind": "acceleration", "share": 0.41},
                                     {"robot": None, "joint": None, "kind": "pace", "share": 0.33}]}}
     assert _binding_text(report) == "B.jt2.acceleration 41%, pace 33%"
+    # entries that round to 0 % say nothing: left out (0.4 % rounds to 0)
+    report["final"]["binding"] += [{"robot": "A", "joint": 1, "kind": "acceleration", "share": 0.004},
+                                   {"robot": None, "joint": None, "kind": "none", "share": 0.0}]
+    assert _binding_text(report) == "B.jt2.acceleration 41%, pace 33%"
+    assert _binding_text({"final": {"binding": [{"robot": None, "joint": None, "kind": "none", "share": 0.0}]}}) is None
 
 
 def test_exit_status_is_the_worst_of_the_batch(capsys):

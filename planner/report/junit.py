@@ -14,8 +14,9 @@ from pathlib import Path
 from xml.sax.saxutils import escape, quoteattr
 
 from planner.cell import shown_path, shown_text
-from planner.report.json import error_dict, to_dict
+from planner.report.json import SCHEMA_ID, error_dict, to_dict
 from planner.report.text import to_text
+from planner.version import VERSION
 
 
 @dataclass(frozen=True)
@@ -46,42 +47,57 @@ def junit_name(path) -> tuple[str, str]:
 
 
 def _binding_text(report: dict) -> str | None:
-    """The report's final.binding as one line ("B.jt2.acceleration 41%, pace 33%"), None when absent."""
+    """The report's final.binding as one line ("B.jt2.acceleration 41%, pace 33%"), None when absent.
+
+    Entries that round to 0 % are left out: they say nothing a reader can act on."""
     binding = (report.get("final") or {}).get("binding")
-    if not binding:
-        return None
     parts = []
-    for b in binding:
+    for b in binding or ():
+        percent = f"{100 * b['share']:.0f}"
+        if percent == "0":
+            continue
         what = b["kind"] if b.get("robot") is None else f"{b['robot']}.jt{b['joint']}.{b['kind']}"
-        parts.append(f"{what} {100 * b['share']:.0f}%")
-    return ", ".join(parts)
+        parts.append(f"{what} {percent}%")
+    return ", ".join(parts) or None
+
+
+def case_figures(report: dict) -> list[tuple[str, str]]:
+    """A test case's figures as (name, value): its verdict, the program's duration (s) and the
+    binding limits; written as the first lines of its <system-out>, one "name: value" each."""
+    figures = [("verdict", report["verdict"])]
+    if report["duration_s"] is not None:
+        figures.append(("duration_s", f"{report['duration_s']:.3f}"))
+    binding = _binding_text(report)
+    if binding is not None:
+        figures.append(("binding", binding))
+    return figures
 
 
 def to_junit(cases: list[CheckedCell]) -> str:
-    """JUnit XML (testsuites > testsuite > testcase): one test case per cell file; a no-go is a
-    <failure> with its reasons, an invalid cell an <error> with its message; each case carries
-    its duration, verdict and binding limits as <properties>."""
+    """JUnit XML (testsuites > testsuite > testcase) in the shape the strictest readers take:
+    the Jenkins xUnit plugin's junit-10 schema and Ant/Surefire's (properties only at the
+    test-suite level: the tool's version and the report schema). One test case per cell file;
+    a no-go is a <failure> with its reasons and the people's report, an invalid cell an
+    <error> with its message; each case's <system-out> starts with its figures ("verdict: go",
+    "duration_s: 4.000", "binding: pace 96%, B.jt2.acceleration 4%"), after the failure or
+    error, as readers that take a case's output from the element after its result expect."""
     failures = sum(c.plan is not None and not c.plan.go for c in cases)
     errors = sum(c.plan is None for c in cases)
     total = sum(c.seconds for c in cases)
     head = f'tests="{len(cases)}" failures="{failures}" errors="{errors}" time="{total:.3f}"'
     out = ['<?xml version="1.0" encoding="UTF-8"?>',
            f'<testsuites name="coordmotion check" {head}>',
-           f'  <testsuite name="feasibility" {head} skipped="0">']
+           f'  <testsuite name="feasibility" {head} skipped="0">',
+           "    <properties>",
+           f'      <property name="coordmotion.version" value={quoteattr(VERSION)}/>',
+           f'      <property name="report.schema" value={quoteattr(SCHEMA_ID)}/>',
+           "    </properties>"]
     for c in cases:
         name, classname = junit_name(c.path)
         out.append(f'    <testcase classname={quoteattr(_xml_chars(classname))} name={quoteattr(_xml_chars(name))} '
                    f'time="{c.seconds:.3f}">')
         report = to_dict(c.plan) if c.plan is not None else error_dict(c.path, c.error or "")
-        props = [("verdict", report["verdict"])]
-        if report["duration_s"] is not None:
-            props.append(("duration_s", f"{report['duration_s']:.3f}"))
-        binding = _binding_text(report)
-        if binding is not None:
-            props.append(("binding", binding))
-        out.append("      <properties>")
-        out += [f"        <property name={quoteattr(k)} value={quoteattr(_xml_chars(v))}/>" for k, v in props]
-        out.append("      </properties>")
+        system_out = "\n".join(f"{k}: {v}" for k, v in case_figures(report))
         if c.plan is None:
             message = _xml_chars(c.error or "input error")
             out.append(f'      <error type={quoteattr(c.error_type)} message={quoteattr(message)}>{escape(message)}</error>')
@@ -90,7 +106,8 @@ def to_junit(cases: list[CheckedCell]) -> str:
             out.append(f'      <failure type="no-go" message={quoteattr(message)}>'
                        f'{escape(_xml_chars(to_text(c.plan)))}</failure>')
         else:
-            out.append(f"      <system-out>{escape(_xml_chars(to_text(c.plan)))}</system-out>")
+            system_out += "\n\n" + to_text(c.plan)
+        out.append(f"      <system-out>{escape(_xml_chars(system_out))}</system-out>")
         out.append("    </testcase>")
     out += ["  </testsuite>", "</testsuites>"]
     return "\n".join(out) + "\n"
