@@ -18,6 +18,17 @@ imported on first use, so ``import planner.cell`` stays as cheap as that module.
 from __future__ import annotations
 
 import importlib
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # what a type checker sees (the package is typed: py.typed); at run time, _HOMES
+    from limits.checks import Violation
+    from planner.cell import Cell, CellError, load_cell, parse_cell
+    from planner.export import OutputFolderError, plan_files, read_program_csv, write_folder, write_plan
+    from planner.online import Cycle, OnlineStepper
+    from planner.pipeline import plan
+    from planner.report import to_dict, to_junit, to_text
+    from planner.types import Plan, RawRun, Repair, RepairKind, Status, Trajectory
+    from planner.verify import Verification, verify_csv, verify_program
 
 #: Public name -> the module that defines it.
 _HOMES = {
@@ -36,7 +47,7 @@ _HOMES = {
 __all__ = sorted(_HOMES)
 
 
-def __getattr__(name: str):
+def __getattr__(name: str) -> object:
     if name not in _HOMES:
         raise AttributeError(f"module 'planner' has no attribute {name!r}")
     value = getattr(importlib.import_module(_HOMES[name]), name)
@@ -44,5 +55,5 @@ def __getattr__(name: str):
     return value
 
 
-def __dir__():
+def __dir__() -> list[str]:
     return sorted(set(globals()) | set(__all__))

@@ -1,5 +1,6 @@
-"""The version the generated files carry (planner/version.py) is pyproject.toml's, and the AS
-programs' first comment line names the tool and that version."""
+"""The version the generated files carry (planner/version.py) is the package's own (pyproject.toml
+reads it from there: one home), ``coordmotion --version`` prints it, and the AS programs' first
+comment line names the tool and that version."""
 
 from __future__ import annotations
 
@@ -10,8 +11,22 @@ from tests.helpers import ROOT
 
 
 def test_the_version_is_pyprojects():
+    import importlib
+
     with open(ROOT / "pyproject.toml", "rb") as f:
-        assert VERSION == tomllib.load(f)["project"]["version"]
+        attr = tomllib.load(f)["tool"]["setuptools"]["dynamic"]["version"]["attr"]
+    module, name = attr.rsplit(".", 1)
+    assert getattr(importlib.import_module(module), name) == VERSION  # setuptools reads the same name
+
+
+def test_coordmotion_version_prints_it(capsys):
+    import pytest
+
+    import cli
+
+    with pytest.raises(SystemExit) as stop:
+        cli.main(["--version"])
+    assert stop.value.code == 0 and capsys.readouterr().out == f"coordmotion {VERSION}\n"
 
 
 def test_the_as_header_names_the_tool_and_its_version(planned):

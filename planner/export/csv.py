@@ -12,12 +12,11 @@ from pathlib import Path
 import numpy as np
 
 from planner.cell import open_bounded, shown_path, shown_text, unreadable
+from planner.report.json import CSV_COLUMN_UNITS
 from planner.types import Trajectory
 
-CSV_COLUMNS = (
-    "t", "A.jt1", "A.jt2", "A.jt3", "A.jt4", "B.jt1", "B.jt2", "B.jt3", "B.jt4",
-    "A.x", "A.y", "A.z", "A.gamma", "B.x", "B.y", "B.z", "B.gamma",
-)
+#: t, A.jt1..A.jt4, B.jt1..B.jt4, A.x, A.y, A.z, A.gamma, B.x, .. B.gamma (units: the report's columns)
+CSV_COLUMNS = tuple(name for name, _, _ in CSV_COLUMN_UNITS)
 
 
 def csv_text(traj: Trajectory) -> str:

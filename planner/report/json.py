@@ -21,6 +21,18 @@ from planner.types import Plan, Repair
 SCHEMA_ID = "coordmotion.report/1.1"
 
 
+def _csv_columns() -> tuple[tuple[str, str, str], ...]:
+    joints = [(f"{r}.jt{j}", "deg", f"robot {r} joint JT{j}") for r in "AB" for j in range(1, 5)]
+    tcps = [(f"{r}.{axis}", unit, f"TCP {r} {axis} in task frame Z{r}") for r in "AB"
+            for axis, unit in (("x", "mm"), ("y", "mm"), ("z", "mm"), ("gamma", "deg"))]
+    return (("t", "s", "time from the start, k * sample_time"), *joints, *tcps)
+
+
+#: program.csv's and raw.csv's columns in order, each (name, unit, what it is): the report's
+#: ``columns`` (docs/cell-format.md, 5), so a script knows the units without reading the docs.
+CSV_COLUMN_UNITS = _csv_columns()
+
+
 def peaks(joints: np.ndarray, sample_time: float) -> dict:
     """Peak |velocity|, |acceleration|, |jerk| per robot and joint of a program (M, 8)."""
     v, a, j = peak_rates(joints, sample_time)
@@ -83,6 +95,7 @@ def to_dict(plan: Plan) -> dict:
         "limits": {n: cell.robots[n].limits.as_dict() for n in "AB"},
         "warnings": report_warnings(plan),
         "reasons": list(plan.reasons),
+        "columns": [{"name": n, "unit": u, "description": d} for n, u, d in CSV_COLUMN_UNITS],
     })
 
 
