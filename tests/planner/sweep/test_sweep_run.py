@@ -152,7 +152,12 @@ def test_the_final_files(serial_run):
     summary = (out / "summary.txt").read_text(encoding="utf-8")
     assert "go 1, no-go 1" in summary and "error 2" in summary
     assert "fastest go point: 0 (robots.B.goal[0] = 30, robots.B.speed = 100)" in summary
-    best = tomllib.loads((out / "best.toml").read_text(encoding="utf-8"))
+    best_text = (out / "best.toml").read_text(encoding="utf-8")
+    # the editor's schema comment (docs/schemas.md): this installation's cell schema
+    from planner.schemas import SCHEMA_DIR
+
+    assert best_text.startswith(f"#:schema {(SCHEMA_DIR / 'cell.schema.json').as_uri()}\n")
+    best = tomllib.loads(best_text)
     assert best["robots"]["B"]["goal"] == [30.0, 0.0, 100.0] and best["robots"]["B"]["speed"] == 100.0
     import pyarrow.parquet as pq
 
