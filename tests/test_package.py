@@ -299,3 +299,59 @@ def test_from_the_installed_layout_outside_the_checkout_example_then_check(wheel
     docs = coordmotion("docs")
     assert Path(docs.stdout.strip()).is_relative_to(site) and Path(docs.stdout.strip()).is_file()
 
+
+
+# --- the README's CSV snippet -----------------------------------------------------------------
+
+class _CsvFrame:
+    """What the README's snippet uses of a pandas DataFrame, read with the csv module: columns by
+    header name as float arrays, len() the rows. The snippet runs on this where pandas is not
+    installed (it is no dependency of coordmotion, and too heavy for the test extra)."""
+
+    def __init__(self, path):
+        import csv
+
+        import numpy as np
+
+        with open(path, newline="", encoding="utf-8") as f:
+            header, *rows = list(csv.reader(f))
+        table = np.array(rows, dtype=float)
+        self.columns = {name: table[:, k] for k, name in enumerate(header)}
+        self.rows = table.shape[0]
+
+    def __getitem__(self, name):
+        return self.columns[name]
+
+    def __len__(self):
+        return self.rows
+
+
+def test_the_readme_csv_snippet_reads_the_program_with_its_units(planned, tmp_path, monkeypatch):
+    import json
+    import types
+
+    from planner.cell import load_cell
+
+    status, folder = planned(ROOT / "cells" / "paper_table2.toml")  # the session's plan
+    assert status == 0
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    (snippet,) = re.findall(r"^```py\n(.*?)^```", text, flags=re.MULTILINE | re.DOTALL)
+    assert 'pd.read_csv(out / "program.csv")' in snippet and 'df["A.jt1"]' in snippet
+    (tmp_path / "out").mkdir()
+    (tmp_path / "out" / "paper_table2").symlink_to(folder)
+    monkeypatch.chdir(tmp_path)
+    try:
+        import pandas  # noqa: F401  (where installed, the real thing)
+    except ImportError:
+        monkeypatch.setitem(sys.modules, "pandas", types.SimpleNamespace(read_csv=_CsvFrame))
+    out = io.StringIO()
+    with redirect_stdout(out):
+        exec(compile(snippet, "README.md (CSV with pandas)", "exec"), {"__name__": "readme"})
+    # the same figures by another route: the row count and the period, the report's range used
+    rows = len((folder / "program.csv").read_text(encoding="utf-8").splitlines()) - 1
+    dt = load_cell(ROOT / "cells" / "paper_table2.toml").sample_time
+    used = json.loads((folder / "report.json").read_text(encoding="utf-8"))["final"]["range_used"]["A"]
+    lines = out.getvalue().splitlines()
+    assert lines[0] == f"{rows} rows, t up to {(rows - 1) * dt:.3f} s"
+    assert lines[1] == f"A JT1 from {used['min'][0]:.2f} to {used['max'][0]:.2f} deg"
+    assert lines[2].startswith("TCP B x up to ") and lines[2].endswith(" mm (in task frame ZB)")
