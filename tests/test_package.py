@@ -235,11 +235,7 @@ def test_the_public_api_is_visible_to_type_checkers():
     tree = ast.parse((ROOT / "planner" / "__init__.py").read_text(encoding="utf-8"))
     block = next(n for n in tree.body if isinstance(n, ast.If) and _is_type_checking(n))
     seen = {alias.name: node.module for node in block.body for alias in node.names}
-    homes = dict(planner._HOMES)
-    # a name may be shown from the package that re-exports it (planner.export for planner.export.folder)
-    assert set(seen) == set(homes)
-    assert all(homes[n] == m or getattr(sys.modules.get(m) or __import__(m, fromlist=[n]), n) is getattr(planner, n)
-               for n, m in seen.items())
+    assert seen == planner._HOMES  # every public name, from the module it is looked up in at run time
     assert (ROOT / "planner" / "py.typed").is_file()
 
 
