@@ -241,11 +241,21 @@ def test_the_public_api_is_visible_to_type_checkers():
 
 # --- the wheel --------------------------------------------------------------------------------
 
+#: What a build of the checkout must not see: setuptools' build/ of an earlier build (its stale
+#: files would go into the wheel), caches, the tests and the benchmarks (not shipped).
+_NOT_BUILT = ("build", "*.egg-info", "__pycache__", ".*", "out", "tests", "benchmarks")
+
+
 @pytest.fixture(scope="module")
 def wheel(tmp_path_factory) -> Path:
-    """The wheel built from this checkout (pip wheel, no dependencies)."""
+    """The wheel built from a copy of this checkout's working tree (pip wheel, no dependencies),
+    so the build leaves nothing in the checkout."""
+    import shutil
+
+    source = tmp_path_factory.mktemp("source") / "coordmotion"
+    shutil.copytree(ROOT, source, ignore=shutil.ignore_patterns(*_NOT_BUILT))
     out = tmp_path_factory.mktemp("wheel")
-    proc = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(out), str(ROOT)],
+    proc = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(out), str(source)],
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     (path,) = out.glob("coordmotion-*.whl")
