@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from planner.schemas import SCHEMA_DIR
+from coordmotion.planner.schemas import SCHEMA_DIR
 
 _PACKAGE = Path(__file__).resolve().parent
 #: The editor's schema comment a bundled cell starts with (docs/schemas.md), relative to cells/.

@@ -17,7 +17,7 @@ from contextlib import redirect_stderr, redirect_stdout
 
 import pytest
 
-import cli
+from coordmotion import cli
 from tests.helpers import ROOT
 
 GOOD = ROOT / "tests" / "fixtures" / "good"
@@ -119,7 +119,7 @@ def figures_of(case) -> dict:
 
 
 def test_binding_property_follows_the_report_when_it_has_one():
-    from planner.report.junit import _binding_text
+    from coordmotion.planner.report.junit import _binding_text
 
     assert _binding_text({"final": {"violations": []}}) is None
     report = {"final": {"binding": [{"robot": "B", "joint": 2, "kind": "acceleration", "share": 0.41},

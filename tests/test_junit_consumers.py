@@ -15,7 +15,7 @@ from contextlib import redirect_stderr, redirect_stdout
 
 import pytest
 
-import cli
+from coordmotion import cli
 from tests.helpers import ROOT
 
 GOOD, BAD = ROOT / "tests" / "fixtures" / "good", ROOT / "tests" / "fixtures" / "bad"

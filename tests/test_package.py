@@ -22,8 +22,8 @@ from pathlib import Path
 
 import pytest
 
-import cli
-from planner.version import VERSION
+from coordmotion import cli
+from coordmotion.planner.version import VERSION
 from tests.helpers import CELLS_DIR, ROOT
 
 PYPROJECT = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))
@@ -138,7 +138,7 @@ def _declared() -> tuple[set[str], set[str]]:
 
 def test_every_run_time_import_is_a_declared_dependency_and_every_dependency_is_imported():
     files = shipped_sources()
-    assert ROOT / "cli.py" in files and ROOT / "planner" / "repair" / "rigid.py" in files
+    assert ROOT / "coordmotion" / "cli.py" in files and ROOT / "planner" / "repair" / "rigid.py" in files
     imports = third_party(files)
     assert "scipy" in imports and "numpy" in imports  # the walk sees lazy imports inside functions
     by_import = importlib.metadata.packages_distributions()
@@ -170,7 +170,7 @@ def test_the_version_has_one_home():
     assert "version" not in PYPROJECT["project"] and "version" in PYPROJECT["project"]["dynamic"]
     attr = PYPROJECT["tool"]["setuptools"]["dynamic"]["version"]["attr"]
     module, name = attr.rsplit(".", 1)
-    assert module.endswith("planner.version") and name == "VERSION"
+    assert module.endswith("coordmotion.planner.version") and name == "VERSION"
     assert re.fullmatch(r"\d+\.\d+\.\d+", VERSION)
 
 
@@ -194,7 +194,7 @@ def test_help_names_the_docs_and_docs_prints_them():
 
 
 def test_example_writes_a_cell_that_checks_and_never_replaces_a_file(tmp_path):
-    from planner.cell import load_cell
+    from coordmotion.planner.cell import load_cell
 
     code, out, _ = run("example", "paper_table2", "--out", str(tmp_path / "new"))
     target = tmp_path / "new" / "paper_table2.toml"
@@ -230,43 +230,23 @@ def test_example_onto_a_file_as_the_folder_is_an_input_error(tmp_path):
 def test_the_public_api_is_visible_to_type_checkers():
     """planner/__init__.py imports its names lazily; its TYPE_CHECKING block shows each one,
     from its home, to a type checker (the package carries py.typed)."""
-    import planner
+    from coordmotion import planner
 
     tree = ast.parse((ROOT / "planner" / "__init__.py").read_text(encoding="utf-8"))
     block = next(n for n in tree.body if isinstance(n, ast.If) and _is_type_checking(n))
     seen = {alias.name: node.module for node in block.body for alias in node.names}
     assert seen == planner._HOMES  # every public name, from the module it is looked up in at run time
-    assert (ROOT / "planner" / "py.typed").is_file()
+    assert (ROOT / "coordmotion" / "py.typed").is_file()
 
 
 # --- the wheel --------------------------------------------------------------------------------
 
-#: What a build of the checkout must not see: setuptools' build/ of an earlier build (its stale
-#: files would go into the wheel), caches, the tests and the benchmarks (not shipped).
-_NOT_BUILT = ("build", "*.egg-info", "__pycache__", ".*", "out", "tests", "benchmarks")
-
-
-@pytest.fixture(scope="module")
-def wheel(tmp_path_factory) -> Path:
-    """The wheel built from a copy of this checkout's working tree (pip wheel, no dependencies),
-    so the build leaves nothing in the checkout."""
-    import shutil
-
-    source = tmp_path_factory.mktemp("source") / "coordmotion"
-    shutil.copytree(ROOT, source, ignore=shutil.ignore_patterns(*_NOT_BUILT))
-    out = tmp_path_factory.mktemp("wheel")
-    proc = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(out), str(source)],
-                          capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    (path,) = out.glob("coordmotion-*.whl")
-    return path
-
-
 @pytest.mark.slow
 def test_the_wheel_ships_the_examples_docs_schemas_and_py_typed(wheel):
     names = set(zipfile.ZipFile(wheel).namelist())
-    package = next(n for n in names if n.endswith("/version.py")).removesuffix("version.py")  # planner/
-    expected = {"py.typed", "examples/sweeps/paper_b_position.toml", "docs/cell-format.md", "docs/schemas.md",
+    assert "coordmotion/py.typed" in names  # PEP 561: the marker in the top-level package covers all of it
+    package = next(n for n in names if n.endswith("/version.py")).removesuffix("version.py")  # coordmotion/planner/
+    expected = {"examples/sweeps/paper_b_position.toml", "docs/cell-format.md", "docs/schemas.md",
                 *(f"examples/{p.name}" for p in CELLS_DIR.glob("*.toml")),
                 *(f"schemas/{p.name}" for p in (ROOT / "planner" / "schemas").glob("*.json"))}
     assert {package + e for e in expected} <= names, sorted({package + e for e in expected} - names)
@@ -336,7 +316,7 @@ def test_the_readme_csv_snippet_reads_the_program_with_its_units(planned, tmp_pa
     import json
     import types
 
-    from planner.cell import load_cell
+    from coordmotion.planner.cell import load_cell
 
     status, folder = planned(ROOT / "cells" / "paper_table2.toml")  # the session's plan
     assert status == 0

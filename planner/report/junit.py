@@ -13,10 +13,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from xml.sax.saxutils import escape, quoteattr
 
-from planner.cell import shown_path, shown_text
-from planner.report.json import SCHEMA_ID, error_dict, to_dict
-from planner.report.text import to_text
-from planner.version import VERSION
+from coordmotion.planner.cell import shown_path, shown_text
+from coordmotion.planner.report.json import SCHEMA_ID, error_dict, to_dict
+from coordmotion.planner.report.text import to_text
+from coordmotion.planner.version import VERSION
 
 
 @dataclass(frozen=True)

@@ -8,7 +8,7 @@ import json
 import tempfile
 from pathlib import Path
 
-import cli
+from coordmotion import cli
 from tests.golden import HASHES, cells, digest, key
 
 

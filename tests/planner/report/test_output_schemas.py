@@ -16,8 +16,8 @@ from contextlib import redirect_stderr, redirect_stdout
 
 import pytest
 
-import cli
-from planner.schemas import SCHEMA_DIR, SWEEP_SCHEMA_ID, VERIFY_SCHEMA_ID
+from coordmotion import cli
+from coordmotion.planner.schemas import SCHEMA_DIR, SWEEP_SCHEMA_ID, VERIFY_SCHEMA_ID
 from tests.helpers import CELLS_DIR, ROOT
 
 SLOW = ROOT / "tests" / "fixtures" / "good" / "slow_pair.toml"
@@ -38,8 +38,8 @@ def run(*argv) -> tuple[int, str]:
 @pytest.fixture(scope="module")
 def slow_program(tmp_path_factory):
     """(the whole program CSV, its first half) of slow_pair, planned without repair."""
-    from planner import load_cell, plan
-    from planner.export import csv_text
+    from coordmotion.planner import load_cell, plan
+    from coordmotion.planner.export import csv_text
 
     folder = tmp_path_factory.mktemp("verify")
     text = csv_text(plan(load_cell(SLOW), repair=False).program)
@@ -110,8 +110,8 @@ def test_the_bundled_sweep_names_its_schema_and_meets_it():
     "value = [1]",
 ])
 def test_the_sweep_schema_refuses_what_the_loader_refuses(axis, tmp_path):
-    from planner.cell import CellError
-    from planner.sweep.spec import load_sweep
+    from coordmotion.planner.cell import CellError
+    from coordmotion.planner.sweep.spec import load_sweep
 
     text = f'cell = "base.toml"\n[[axis]]\nkey = "robots.B.speed"\n{axis}\n'
     assert not jsonschema.Draft7Validator(schema("sweep.schema.json")).is_valid(tomllib.loads(text))
@@ -122,7 +122,7 @@ def test_the_sweep_schema_refuses_what_the_loader_refuses(axis, tmp_path):
 
 
 def test_the_sweep_schema_bounds_are_the_loaders():
-    from planner.sweep.spec import MAX_POINTS
+    from coordmotion.planner.sweep.spec import MAX_POINTS
 
     steps = schema("sweep.schema.json")["properties"]["axis"]["items"]["properties"]["steps"]
     assert (steps["minimum"], steps["maximum"]) == (2, MAX_POINTS)
@@ -134,7 +134,7 @@ CONTRACT_UNITS = {"t": "s", **{f"{r}.jt{j}": "deg" for r in "AB" for j in range(
 
 
 def test_the_reports_columns_name_the_csv_header_in_order_with_units(slow_program):
-    from planner import load_cell, plan, to_dict
+    from coordmotion.planner import load_cell, plan, to_dict
 
     whole, _ = slow_program
     header = whole.read_text(encoding="utf-8").splitlines()[0].split(",")

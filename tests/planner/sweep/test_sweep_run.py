@@ -21,16 +21,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import cli
-from planner.cell import CellError, load_cell, parse_cell
-from planner.pipeline import plan
-from planner.report import to_dict
-from planner.sweep import load_sweep, run_sweep
-from planner.sweep.engines import run_pool
-from planner.sweep.grid import points
-from planner.sweep.plot import MAP_SIZE_PX
-from planner.sweep.point import result_of_report, worst_use
-from planner.sweep.results import JOURNAL, MARKER, open_folder
+from coordmotion import cli
+from coordmotion.planner.cell import CellError, load_cell, parse_cell
+from coordmotion.planner.pipeline import plan
+from coordmotion.planner.report import to_dict
+from coordmotion.planner.sweep import load_sweep, run_sweep
+from coordmotion.planner.sweep.engines import run_pool
+from coordmotion.planner.sweep.grid import points
+from coordmotion.planner.sweep.plot import MAP_SIZE_PX
+from coordmotion.planner.sweep.point import result_of_report, worst_use
+from coordmotion.planner.sweep.results import JOURNAL, MARKER, open_folder
 from tests.helpers import ROOT, tiny_cell_text
 
 
@@ -154,7 +154,7 @@ def test_the_final_files(serial_run):
     assert "fastest go point: 0 (robots.B.goal[0] = 30, robots.B.speed = 100)" in summary
     best_text = (out / "best.toml").read_text(encoding="utf-8")
     # the editor's schema comment (docs/schemas.md): this installation's cell schema
-    from planner.schemas import SCHEMA_DIR
+    from coordmotion.planner.schemas import SCHEMA_DIR
 
     assert best_text.startswith(f"#:schema {(SCHEMA_DIR / 'cell.schema.json').as_uri()}\n")
     best = tomllib.loads(best_text)
@@ -353,7 +353,7 @@ def test_a_dask_worker_that_dies_is_an_error_row_and_the_sweep_goes_on(tmp_path)
 
 def test_a_script_without_the_main_guard_stops_with_advice_not_error_rows(four, tmp_path):
     script = tmp_path / "no_guard.py"
-    script.write_text(f"import sys\nsys.path.insert(0, {str(ROOT)!r})\nfrom planner.sweep import run_sweep\n"
+    script.write_text(f"import sys\nsys.path.insert(0, {str(ROOT)!r})\nfrom coordmotion.planner.sweep import run_sweep\n"
                       f"run_sweep({str(four)!r}, {str(tmp_path / 'out')!r}, workers=1, progress=False)\n",
                       encoding="utf-8")
     done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300)
@@ -365,8 +365,8 @@ def test_a_script_without_the_main_guard_stops_with_advice_not_error_rows(four, 
 def test_progress_on_a_terminal_is_a_bar_with_the_counts():
     import io
 
-    from planner.sweep.point import error_result
-    from planner.sweep.progress import Progress
+    from coordmotion.planner.sweep.point import error_result
+    from coordmotion.planner.sweep.progress import Progress
 
     class Terminal(io.StringIO):
         def isatty(self):
@@ -382,9 +382,9 @@ def test_progress_on_a_terminal_is_a_bar_with_the_counts():
 
 
 def test_more_than_two_axes_map_the_best_over_the_others(tmp_path):
-    from planner.sweep.plot import best_grid
-    from planner.sweep.point import PointResult
-    from planner.sweep.run import plot_axes_of
+    from coordmotion.planner.sweep.plot import best_grid
+    from coordmotion.planner.sweep.point import PointResult
+    from coordmotion.planner.sweep.run import plot_axes_of
 
     body = ('cell = "tiny.toml"\n[[axis]]\nkey = "robots.B.goal[0]"\nvalues = [30.0, 31.5]\n'
             '[[axis]]\nkey = "robots.B.speed"\nvalues = [50.0, 100.0, 150.0]\n'

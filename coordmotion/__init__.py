@@ -1,0 +1,1 @@
+"""coordmotion: the one import namespace of this project (planner, limits, cli)."""
