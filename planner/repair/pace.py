@@ -4,14 +4,23 @@ No TCP moves faster than the larger of its programmed speed and its raw speed at
 the path; a robot that does not move at a point does not bound the pace there.
 
 The timing follows one path parameter ``s`` (raw seconds) for both robots, so a TCP's speed in
-the program is |dp/ds| * ds/dt, and ds/dt = 1 is the raw pace. With |dp/ds| the raw speed
-(mm per raw second) the cap reads, per robot R,
+the program is |dp/ds| * ds/dt, and ds/dt = 1 is the raw pace. "That point of the path" is the
+path parameter: the raw run's time s. On a path the repair kept, the raw speed there is the
+path's own |dp/ds| (mm per raw second). On a path the repair re-planned (joint-range or
+clearance: :mod:`planner.repair.replan` bends the path sample by sample, keeping every sample's
+s), |dp/ds| of the bent path is no raw speed: the spline correction may sweep a TCP along a
+short stretch of s far faster than the raw run ever moved (a beam lifted over a post: 673 mm/s
+at ds/dt = 1, where both robots were programmed and ran at 100 mm/s). The raw speed there is
+then the input path's speed at the same s, ``raw_R`` below, and the cap bounds the bent path's
+own speed ``path_R`` = |dp_R/ds|. Per robot R,
 
-    |dp_R/ds| * ds/dt <= max(v_R, |dp_R/ds|)   <=>   ds/dt <= max(1, v_R / |dp_R/ds|)
+    path_R * ds/dt <= max(v_R, raw_R)   <=>   ds/dt <= max(v_R, raw_R) / path_R
 
-and the pair's cap is the least over both robots. A robot at rest (|dp/ds| = 0) gives +inf: it
-bounds nothing. Where neither robot moves, s must still advance and the joint limits bound it;
-the cap is then :data:`~limits.tolerances.PACE_MAX`, so the timing never divides by zero.
+and the pair's cap is the least over both robots. On a kept path (raw_R = path_R) this is
+max(1, v_R / raw_R), the same float. A robot whose path does not move there (path_R = 0) gives
++inf: it bounds nothing. Where neither robot moves, s must still advance and the joint limits
+bound it; the cap is then :data:`~limits.tolerances.PACE_MAX`, so the timing never divides by
+zero.
 """
 
 from __future__ import annotations
@@ -38,11 +47,17 @@ def raw_speeds(tcp_paths_mm: list[np.ndarray], grid_s: np.ndarray) -> np.ndarray
     return np.column_stack([np.linalg.norm(np.diff(p, axis=0), axis=1) for p in tcp_paths_mm]) / steps
 
 
-def pace_cap(speeds_mm_s: np.ndarray, programmed_mm_s) -> np.ndarray:
-    """Cap on ds/dt per raw interval (N-1,) from the raw speeds (N-1, R) and programmed speeds (R,)."""
-    v = np.asarray(programmed_mm_s, dtype=float)
+def pace_cap(path_speeds_mm_s: np.ndarray, programmed_mm_s, raw_speeds_mm_s: np.ndarray | None = None) -> np.ndarray:
+    """Cap on ds/dt per raw interval (N-1,): per robot max(v_R, raw_R) / path_R, the least of both.
+
+    path_speeds_mm_s (N-1, R): the timed path's own TCP speeds |dp/ds| (:func:`raw_speeds` of
+    it); programmed_mm_s (R,); raw_speeds_mm_s (N-1, R): the raw speeds at the same s (those of
+    the path before a re-plan), or None where the path is the raw one (raw = path).
+    """
+    raw = path_speeds_mm_s if raw_speeds_mm_s is None else raw_speeds_mm_s
+    allowed = speed_caps(raw, programmed_mm_s)
     with np.errstate(divide="ignore"):
-        per_robot = np.maximum(1.0, np.where(speeds_mm_s > 0, v / speeds_mm_s, np.inf))
+        per_robot = np.where(path_speeds_mm_s > 0, allowed / path_speeds_mm_s, np.inf)
     return np.minimum(per_robot.min(axis=1), PACE_MAX)
 
 

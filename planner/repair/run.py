@@ -87,6 +87,10 @@ def repair_plan(cell: Cell, raw: RawRun, warnings: list[str], progress: Progress
     repairs += [Repair(RepairKind.REPLAN, method=RepairMethod.BRANCH, reason=note) for note in notes]
     crowded = [v for v in raw.violations if v.kind == "clearance"]
     out_of_range = _position_problems(joints, status, limits)
+    # the raw speeds at each s, the pace cap's reference (pace.py): a re-planned path keeps its
+    # samples' s but not their speeds
+    speeds = raw_speeds([a, b], grid)
+    path_speeds = speeds
     if crowded or out_of_range:
         path = replanned = (a, b, gamma)
         if out_of_range:  # where the ranges alone cannot be kept, the clearance on top cannot either
@@ -102,7 +106,8 @@ def repair_plan(cell: Cell, raw: RawRun, warnings: list[str], progress: Progress
             if joints is None:
                 return _no_go(cell, raw, warnings, repairs)
         a, b, gamma = replanned
-    plan = _timed(cell, raw, warnings, repairs, joints, grid, raw_speeds([a, b], grid), limits, progress)
+        path_speeds = raw_speeds([a, b], grid)
+    plan = _timed(cell, raw, warnings, repairs, joints, grid, speeds, path_speeds, limits, progress)
     return _still_too_close(cell, plan) if crowded else plan
 
 
@@ -173,13 +178,15 @@ def _no_go(cell: Cell, raw: RawRun, warnings, repairs: list[Repair]) -> Plan:
 
 
 def _timed(cell: Cell, raw: RawRun, warnings, repairs: list[Repair], joints: np.ndarray, grid: np.ndarray,
-           speeds: np.ndarray, limits: PairLimits, progress) -> Plan:
-    """Time the joint path for both robots at once under the pace cap of the path's raw TCP
-    speeds (N-1, 2) mm/s and verify the sampled program."""
+           speeds: np.ndarray, path_speeds: np.ndarray, limits: PairLimits, progress) -> Plan:
+    """Time the joint path for both robots at once under the pace cap and verify the sampled
+    program: no TCP faster than max(programmed, raw speed there), ``speeds`` (N-1, 2) mm/s the
+    raw TCP speeds at each s, ``path_speeds`` (N-1, 2) the timed path's own (they differ where
+    the path was re-planned)."""
     from planner.repair import retime as retime_mod
 
     dt = cell.sample_time
-    pace = pace_cap(speeds, [cell.robots[n].speed for n in "AB"])
+    pace = pace_cap(path_speeds, [cell.robots[n].speed for n in "AB"], speeds)
     if np.all(joints == joints[0]):  # nothing moves (start = goal): the one row is the program
         program = program_of_joints(cell, joints[:1])
         final = verify_program(cell, program)
