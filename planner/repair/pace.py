@@ -69,22 +69,34 @@ def speed_caps(speeds_mm_s: np.ndarray, programmed_mm_s) -> np.ndarray:
 def pace_use(tcp_paths_mm: list[np.ndarray], sample_time: float, path_s: np.ndarray,
              grid_s: np.ndarray, raw_speed_mm_s: np.ndarray, programmed_mm_s) -> np.ndarray:
     """Use of the pace cap per program row (M,): the larger over both robots of the TCP's speed
-    (backward difference of its positions (M, 3) at sample_time, mm/s) over its cap there,
-    max(programmed, raw speed on the raw piece (N-1, R) that holds the row's path_s (M,) s)."""
-    caps_of_piece = speed_caps(raw_speed_mm_s, programmed_mm_s)          # (N-1, R)
+    (backward difference of its positions (M, 3) at sample_time, mm/s) over its cap along the
+    stretch of path the row covers: the largest max(programmed, raw speed) over the raw pieces
+    (N-1, R) from the previous row's path_s to this row's (M,) s.
+
+    The backward difference is the TCP's mean speed over the row's period, so it is measured
+    against the cap over the same stretch: a program at its cap everywhere, on a stretch where
+    the cap falls (a raw run slowing down while faster than programmed), has a mean speed above
+    the cap at the row's end (1.0097 on a 20 ms cell, 1.0029 at the start of a 1 ms one) and
+    none above the largest cap it passed.
+    """
+    caps = speed_caps(raw_speed_mm_s, programmed_mm_s)                  # (N-1, R)
+    caps = np.vstack([caps, caps[-1:]])  # a row past the last piece: reduceat's end index
     m = path_s.shape[0]
     use = np.empty(m)
     # in blocks of rows (the same value per row: each row's difference, norm and quotient are its
     # own): a whole program's pieces, caps and speeds at once were ~100 B a row at the plan's peak
     for first in range(0, m, PACE_BLOCK_ROWS):
         last = min(first + PACE_BLOCK_ROWS, m)
-        piece = np.clip(np.searchsorted(grid_s, path_s[first:last], side="right") - 1, 0, grid_s.shape[0] - 2)
         before = max(first - 1, 0)  # the backward difference of the block's first row
+        piece = np.clip(np.searchsorted(grid_s, path_s[before:last], side="right") - 1, 0, grid_s.shape[0] - 2)
         speed = np.column_stack([np.linalg.norm(np.diff(p[before:last], axis=0), axis=1) / sample_time
                                  for p in tcp_paths_mm])
-        if first == 0:  # the first row: at rest before the program
+        if first == 0:  # the first row: at rest before the program, its stretch its own piece
             speed = np.vstack([np.zeros((1, speed.shape[1])), speed])
-        use[first:last] = (speed / caps_of_piece[piece]).max(axis=1)
+            piece = np.r_[piece[:1], piece]
+        lo, hi = np.minimum(piece[:-1], piece[1:]), np.maximum(piece[:-1], piece[1:])
+        span = np.maximum.reduceat(caps, np.column_stack([lo, hi + 1]).ravel(), axis=0)[::2]
+        use[first:last] = (speed / span).max(axis=1)
     return use
 
 

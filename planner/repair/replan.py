@@ -54,9 +54,11 @@ problem infeasible before any solve.
 
 from __future__ import annotations
 
+import ctypes
+import functools
 import math
-import time
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -85,8 +87,13 @@ MAX_RETRIES = 3
 #: Keeps acos's argument this far inside [-1, 1] while iterates are out of reach (1): its
 #: derivative stays finite; feasible points are far from it (REACH_MARGIN_MM).
 ACOS_CLAMP = 1e-9
-#: Ipopt's iteration cap per solve.
+#: Ipopt's iteration cap per solve: what bounds a solve (a count, so the same cell stops at the
+#: same iterate on every run and machine).
 MAX_ITERATIONS = 300
+#: Ipopt's wall-time cap per solve (s): a safety net against a solve that hangs, never the bound
+#: of a normal one (the re-plans of the tests and benchmarks take 0.1-3 s; the iteration cap
+#: stops every one of them long before). Where it does decide, the re-plan fails and says so.
+SAFETY_WALL_TIME_S = 600.0
 
 ROBOTS = ("A", "B")
 
@@ -154,7 +161,6 @@ def _replan(cell: Cell, a_in_za, b_in_za, gamma, margin_deg: float, knots: int, 
         raise ValueError(f"margin_deg must be a finite number >= 0 deg, got {margin_deg!r}")
     if int(knots) != knots or knots < 3:
         raise ValueError(f"knots must be an integer >= 3, got {knots!r}")
-    started = time.perf_counter()
     geo = _Geometry(a_in, b_in, g_in)
     ref_joints, ref_status = joints_of_path(cell, a_in, b_in, g_in)
     turns = pair_turns(ref_joints, *_position_bounds(cell))
@@ -188,7 +194,7 @@ def _replan(cell: Cell, a_in_za, b_in_za, gamma, margin_deg: float, knots: int, 
     zero = np.zeros((basis.shape[1], 4))
     path = _Candidate.of(cell, geo.path(basis, zero), turns, bands, station, targets)
     if path.fine:  # already inside and clear: only the object's length is made exact
-        return _ok(a_in, b_in, path, cell, started, 0, 0, "no correction needed", station)
+        return _ok(a_in, b_in, path, cell, 0, 0, "no correction needed", station)
 
     # Constraint points: every interior knot and the sample halfway between each pair of knots,
     # where a spline's bulge between knots is largest; leaks elsewhere are added on retry.
@@ -215,12 +221,12 @@ def _replan(cell: Cell, a_in_za, b_in_za, gamma, margin_deg: float, knots: int, 
                               iterations, attempt + 1)
         path = _Candidate.of(cell, geo.path(basis, corrections), turns, bands, station, targets)
         if path.fine:
-            return _ok(a_in, b_in, path, cell, started, iterations, attempt + 1,
+            return _ok(a_in, b_in, path, cell, iterations, attempt + 1,
                        f"{len(points)} constraint points" + (f", {len(planes)} separating planes" if planes else ""),
                        station)
         points += [leak.index for leak in path.leaks]
     if path.fine_hard:
-        return _ok(a_in, b_in, path, cell, started, iterations, MAX_RETRIES + 1,
+        return _ok(a_in, b_in, path, cell, iterations, MAX_RETRIES + 1,
                    f"inside the ranges and the clearance but not the full margin ({path.describe(station)})", station)
     return _unchanged(a_in, b_in, g_in, Status.FAILED,
                       f"samples between knots still break the constraints after {MAX_RETRIES + 1} solves "
@@ -303,7 +309,7 @@ class _Geometry:
 
     def path(self, basis: np.ndarray, corr: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """A, B (N, 3) mm and gamma (N, 2) deg for knot corrections ``corr`` (K, 4): dm mm, dpsi rad."""
-        delta = basis @ corr
+        delta = _product(basis, corr)
         mid = self.mid + delta[:, :3]
         psi = self.heading + delta[:, 3]
         u = np.column_stack([np.cos(self.pitch) * np.cos(psi), np.cos(self.pitch) * np.sin(psi), np.sin(self.pitch)])
@@ -435,9 +441,9 @@ def _objective(geo: _Geometry, basis: np.ndarray) -> tuple[np.ndarray, np.ndarra
     included), the heading's scaled to mm at the object's ends.
     """
     n, k = basis.shape
-    gram = basis.T @ basis / n
+    gram = _product(basis.T, basis) / n
     weights = geo.l0 * geo.length * np.cos(geo.pitch) ** 2 / 2.0
-    gram_heading = basis.T @ (weights[:, None] * basis) / n
+    gram_heading = _product(basis.T, weights[:, None] * basis) / n
     second = np.diff(np.eye(k + 2), n=2, axis=0)[:, 1:-1]
     smooth = SMOOTHNESS_WEIGHT * (second.T @ second) / k
     return 2.0 * gram + smooth, gram_heading + (0.5 * geo.l0) ** 2 * smooth
@@ -464,7 +470,7 @@ def _solve(cell, geo: _Geometry, basis: np.ndarray, weights: tuple[np.ndarray, n
     at_points = opti.variable(p.size, 4)
     opti.subject_to(at_points[:, 0:3] == ca.mtimes(bp, dm))
     opti.subject_to(at_points[:, 3] == ca.mtimes(bp, dpsi))
-    opti.set_initial(at_points, basis[p] @ guess)
+    opti.set_initial(at_points, _product(basis[p], guess))
     mid = ca.DM(geo.mid[p]) + at_points[:, 0:3]
     psi = ca.DM(geo.heading[p]) + at_points[:, 3]
     pitch = ca.DM(geo.pitch[p])
@@ -490,10 +496,12 @@ def _solve(cell, geo: _Geometry, basis: np.ndarray, weights: tuple[np.ndarray, n
     opti.minimize(cost)
     opti.set_initial(dm, guess[:, :3])
     opti.set_initial(dpsi, guess[:, 3])
-    options = {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes", "ipopt.max_iter": MAX_ITERATIONS}
+    options = {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes", "ipopt.max_iter": MAX_ITERATIONS,
+               "ipopt.max_wall_time": SAFETY_WALL_TIME_S}
     if planes:  # the planes start far from their optimum: the adaptive barrier needs about half the iterations
         options["ipopt.mu_strategy"] = "adaptive"
     opti.solver("ipopt", options)
+    _one_solver_thread(ca)
     try:
         sol = opti.solve()
         values = np.column_stack([np.reshape(sol.value(dm), (k, 3)), np.reshape(sol.value(dpsi), (k, 1))])
@@ -501,6 +509,40 @@ def _solve(cell, geo: _Geometry, basis: np.ndarray, weights: tuple[np.ndarray, n
         values = guess
     stats = opti.stats()
     return str(stats.get("return_status", "unknown")), values, int(stats.get("iter_count", 0))
+
+
+def _product(left: np.ndarray, right: np.ndarray) -> np.ndarray:
+    """left (M, K) @ right (K, L) with one order of the sums whatever the thread count.
+
+    A BLAS product splits its sums over its threads: the Gram matrices of :func:`_objective`
+    (38 x 38 over 10 000 samples) differed in the last bits between 1 and 2 BLAS threads, and
+    ipopt, started from them, ended on another path (program.csv differed). einsum without
+    ``optimize`` runs numpy's own loops, never BLAS (about 20 ms for those Gram matrices).
+    """
+    return np.einsum("mk,kl->ml", left, right)
+
+
+@functools.cache
+def _casadi_blas_threads(casadi_file: str):
+    """openblas_set_num_threads of casadi's own OpenBLAS (its ipopt's MUMPS factorises with it),
+    or None where this casadi build ships none under that name; loading the library by its
+    path gives the very instance ipopt uses (the loader shares it by its soname)."""
+    for lib in sorted(Path(casadi_file).parent.glob("libcasadi-tp-openblas*")):
+        try:
+            return ctypes.CDLL(str(lib)).openblas_set_num_threads
+        except (OSError, AttributeError):
+            continue
+    return None
+
+
+def _one_solver_thread(ca) -> None:
+    """Run ipopt's linear algebra on one thread. MUMPS's BLAS splits its sums over its threads:
+    with 1 and 2 threads the same cell's solve ended on paths that differ in the last bits, so
+    program.csv differed between a one-thread sweep worker and a ``plan`` on two cores. One
+    thread is also what the problem's size wants (factorisations of a few thousand rows)."""
+    setter = _casadi_blas_threads(ca.__file__)
+    if setter is not None:
+        setter(1)
 
 
 def _symbolic_ik(ca, robot, pos_in_task, gamma_in_task, jt1_ref_deg: np.ndarray):
@@ -539,7 +581,7 @@ def _unchanged(a, b, g, status: Status, message: str, iterations: int = 0, solve
     return Replanned(status, a.copy(), b.copy(), g.copy(), message, 0.0, iterations, solves)
 
 
-def _ok(a_in, b_in, path: "_Candidate", cell, started, iterations, solves, how: str, station=None) -> Replanned:
+def _ok(a_in, b_in, path: "_Candidate", cell, iterations, solves, how: str, station=None) -> Replanned:
     a, b, g, joints = path.a, path.b, path.gamma, path.joints
     dev_a = np.linalg.norm(a - a_in, axis=1)
     dev_b = np.linalg.norm(b - b_in, axis=1)
@@ -559,8 +601,7 @@ def _ok(a_in, b_in, path: "_Candidate", cell, started, iterations, solves, how: 
                  f"(clearance {station.clearance_mm:g} mm)")
     message = (f"path moved by at most {worst:.1f} mm (robot A {dev_a.max():.1f} mm, robot B "
                f"{dev_b.max():.1f} mm, worst at sample {at} of {a.shape[0]}); least room to a limit: "
-               f"{', '.join(slack)}{clear}; {how}; {solves} ipopt solve(s), {iterations} iterations, "
-               f"{time.perf_counter() - started:.2f} s")
+               f"{', '.join(slack)}{clear}; {how}; {solves} ipopt solve(s), {iterations} iterations")
     return Replanned(Status.OK, a, b, g, message, worst, iterations, solves)
 
 

@@ -1,4 +1,4 @@
-"""pace_use in blocks of rows equals the whole-program formula to the last bit."""
+"""pace_use in blocks of rows equals the row-by-row formula to the last bit."""
 
 from __future__ import annotations
 
@@ -9,10 +9,16 @@ from planner.repair import pace
 
 
 def _whole(paths, dt, path_s, grid_s, raw_speed, programmed):
+    """Row by row: the speed over the row's period against the largest cap of the pieces from
+    the previous row's path_s to this row's (the first row: its own piece, at rest before)."""
     piece = np.clip(np.searchsorted(grid_s, path_s, side="right") - 1, 0, grid_s.shape[0] - 2)
-    caps = np.maximum(np.asarray(programmed, dtype=float), raw_speed)[piece]
+    caps = np.maximum(np.asarray(programmed, dtype=float), raw_speed)
     speed = np.column_stack([np.r_[0.0, np.linalg.norm(np.diff(p, axis=0), axis=1) / dt] for p in paths])
-    return (speed / caps).max(axis=1)
+    out = np.empty(path_s.shape[0])
+    for k in range(path_s.shape[0]):
+        a, b = sorted((piece[max(k - 1, 0)], piece[k]))
+        out[k] = (speed[k] / caps[a:b + 1].max(axis=0)).max()
+    return out
 
 
 @pytest.mark.parametrize("block", [1, 2, 5, 4096])
