@@ -47,6 +47,24 @@ def raw_speeds(tcp_paths_mm: list[np.ndarray], grid_s: np.ndarray) -> np.ndarray
     return np.column_stack([np.linalg.norm(np.diff(p, axis=0), axis=1) for p in tcp_paths_mm]) / steps
 
 
+def raw_interval_speeds(tcp_paths_mm: list[np.ndarray], grid_s: np.ndarray, raw_grid_s: np.ndarray) -> np.ndarray:
+    """The raw speed at each piece of a path on ``grid_s`` (N,) s, made dense from the raw run's
+    ``raw_grid_s`` (n,) s (every raw sample kept): each piece takes the chord speed of the raw
+    interval that holds it, the path's positions at two raw samples over the raw period
+    (N-1, R), mm/s. On the raw grid itself: :func:`raw_speeds`.
+
+    The raw run's speed between its samples is that chord: the cubic the path is made dense with
+    (:func:`planner.repair.rigid.densify`) is a reconstruction between them, faster than the
+    chord on part of each interval (by up to 1 % on a 20 ms cell), and its own speed taken as the
+    raw one let the program run that much faster than the raw run there.
+    """
+    if grid_s is raw_grid_s or grid_s.shape == raw_grid_s.shape:
+        return raw_speeds(tcp_paths_mm, grid_s)
+    at_raw = np.rint(np.interp(raw_grid_s, grid_s, np.arange(grid_s.shape[0]))).astype(np.int64)
+    coarse = raw_speeds([p[at_raw] for p in tcp_paths_mm], raw_grid_s)
+    return np.repeat(coarse, np.diff(at_raw), axis=0)
+
+
 def pace_cap(path_speeds_mm_s: np.ndarray, programmed_mm_s, raw_speeds_mm_s: np.ndarray | None = None) -> np.ndarray:
     """Cap on ds/dt per raw interval (N-1,): per robot max(v_R, raw_R) / path_R, the least of both.
 

@@ -40,7 +40,7 @@ from limits.kinematics import IKStatus
 from planner.cell import Cell
 from planner.pair import joints_of_path, program_of_joints
 from planner.repair.branches import choose_branches
-from planner.repair.pace import binding_of, pace_cap, raw_speeds
+from planner.repair.pace import binding_of, pace_cap, raw_interval_speeds, raw_speeds
 from planner.repair.rigid import densify, rigid_length, task_path
 from planner.report.reasons import clearance_pairs_text, reasons_for, violation_words
 from planner.types import Plan, Progress, RawRun, Repair, RepairKind, RepairMethod, Status, TimingCost
@@ -87,10 +87,10 @@ def repair_plan(cell: Cell, raw: RawRun, warnings: list[str], progress: Progress
     repairs += [Repair(RepairKind.REPLAN, method=RepairMethod.BRANCH, reason=note) for note in notes]
     crowded = [v for v in raw.violations if v.kind == "clearance"]
     out_of_range = _position_problems(joints, status, limits)
-    # the raw speeds at each s, the pace cap's reference (pace.py): a re-planned path keeps its
-    # samples' s but not their speeds
-    speeds = raw_speeds([a, b], grid)
-    path_speeds = speeds
+    # the raw speeds at each s, the pace cap's reference (pace.py): a path made dense or
+    # re-planned keeps its samples' s but not their speeds
+    speeds = raw_interval_speeds([a, b], grid, raw_grid)
+    path_speeds = speeds if grid is raw_grid else raw_speeds([a, b], grid)
     if crowded or out_of_range:
         path = replanned = (a, b, gamma)
         if out_of_range:  # where the ranges alone cannot be kept, the clearance on top cannot either
