@@ -6,13 +6,14 @@ the path; a robot that does not move at a point does not bound the pace there.
 The timing follows one path parameter ``s`` (raw seconds) for both robots, so a TCP's speed in
 the program is |dp/ds| * ds/dt, and ds/dt = 1 is the raw pace. "That point of the path" is the
 path parameter: the raw run's time s. On a path the repair kept, the raw speed there is the
-path's own |dp/ds| (mm per raw second). On a path the repair re-planned (joint-range or
+path's own |dp/ds| (mm per raw second), the chord of the raw interval holding s where the path
+was made dense (:func:`raw_interval_speeds`). On a path the repair re-planned (joint-range or
 clearance: :mod:`planner.repair.replan` bends the path sample by sample, keeping every sample's
 s), |dp/ds| of the bent path is no raw speed: the spline correction may sweep a TCP along a
 short stretch of s far faster than the raw run ever moved (a beam lifted over a post: 673 mm/s
 at ds/dt = 1, where both robots were programmed and ran at 100 mm/s). The raw speed there is
-then the input path's speed at the same s, ``raw_R`` below, and the cap bounds the bent path's
-own speed ``path_R`` = |dp_R/ds|. Per robot R,
+then the speed of the path before the re-plan at the same s, ``raw_R`` below, and the cap
+bounds the bent path's own speed ``path_R`` = |dp_R/ds|. Per robot R,
 
     path_R * ds/dt <= max(v_R, raw_R)   <=>   ds/dt <= max(v_R, raw_R) / path_R
 

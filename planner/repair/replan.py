@@ -46,6 +46,12 @@ the target becomes a constraint point. A pair under the clearance at the start o
 the problem infeasible before any solve (a wall across an arm's whole reach between its start
 and goal is one: the arm joins its fixed base to its TCP, so at one end it crosses the wall).
 
+Reproducible: the same cell gives the same path on every run, thread count and engine. A solve
+stops on its iteration cap (``MAX_ITERATIONS``), never on the clock (the wall-time cap is a
+safety net far above any normal solve); the objective's products are numpy's own loops, not
+BLAS, whose sums split over its threads; ipopt's linear algebra (MUMPS on casadi's OpenBLAS)
+runs on one thread. The report's entry names the solves and iterations, not the seconds.
+
 A joint's margin is at most a quarter of its range, and it is reduced, side by side, to what the start and goal leave: a start 0.3 deg
 from JT2's lower limit makes JT2's lower margin 0.3 deg, so the ends themselves never conflict
 with the constraints. A start or goal outside the range, out of reach or singular makes the
