@@ -26,7 +26,7 @@ import tomllib
 import numpy as np
 import pytest
 
-import cli
+from coordmotion import cli
 from tests.first_principles import base_to_task, fk_spec, read_csv, recheck
 from tests.helpers import BUNDLED_CELLS, random_cell_text, tiny_cell_text, without_extra_files
 

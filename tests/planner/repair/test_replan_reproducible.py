@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import cli
+from coordmotion import cli
 from tests.helpers import FAST_CELL
 
 ca = pytest.importorskip("casadi")
@@ -59,7 +59,7 @@ def casadi_blas():
 
 def _plan(out: Path, cell: Path) -> dict[str, bytes]:
     """Plan into ``out`` with the AS programs (not the plots) and return the files' bytes."""
-    from planner.export import folder, kawasaki
+    from coordmotion.planner.export import folder, kawasaki
 
     with pytest.MonkeyPatch.context() as mp, contextlib.redirect_stdout(io.StringIO()):
         mp.setattr(folder, "extra_files", lambda plan: kawasaki.as_programs(plan) if plan.program is not None else {})
@@ -114,7 +114,7 @@ def test_the_solver_ran_on_one_blas_thread(two_runs):
 def test_the_objective_does_not_depend_on_the_blas_thread_count():
     # the Gram matrices of a 10 001-sample path and 38 interior knots: a BLAS product
     # (basis.T @ (weights * basis)) differs in its last bits between 1 and 2 threads here
-    from planner.repair.replan import _Geometry, _objective, _spline_basis
+    from coordmotion.planner.repair.replan import _Geometry, _objective, _spline_basis
 
     blas = numpy_blas()
     if blas is None:
