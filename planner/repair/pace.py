@@ -4,14 +4,24 @@ No TCP moves faster than the larger of its programmed speed and its raw speed at
 the path; a robot that does not move at a point does not bound the pace there.
 
 The timing follows one path parameter ``s`` (raw seconds) for both robots, so a TCP's speed in
-the program is |dp/ds| * ds/dt, and ds/dt = 1 is the raw pace. With |dp/ds| the raw speed
-(mm per raw second) the cap reads, per robot R,
+the program is |dp/ds| * ds/dt, and ds/dt = 1 is the raw pace. "That point of the path" is the
+path parameter: the raw run's time s. On a path the repair kept, the raw speed there is the
+path's own |dp/ds| (mm per raw second), the chord of the raw interval holding s where the path
+was made dense (:func:`raw_interval_speeds`). On a path the repair re-planned (joint-range or
+clearance: :mod:`planner.repair.replan` bends the path sample by sample, keeping every sample's
+s), |dp/ds| of the bent path is no raw speed: the spline correction may sweep a TCP along a
+short stretch of s far faster than the raw run ever moved (a beam lifted over a post: 673 mm/s
+at ds/dt = 1, where both robots were programmed and ran at 100 mm/s). The raw speed there is
+then the speed of the path before the re-plan at the same s, ``raw_R`` below, and the cap
+bounds the bent path's own speed ``path_R`` = |dp_R/ds|. Per robot R,
 
-    |dp_R/ds| * ds/dt <= max(v_R, |dp_R/ds|)   <=>   ds/dt <= max(1, v_R / |dp_R/ds|)
+    path_R * ds/dt <= max(v_R, raw_R)   <=>   ds/dt <= max(v_R, raw_R) / path_R
 
-and the pair's cap is the least over both robots. A robot at rest (|dp/ds| = 0) gives +inf: it
-bounds nothing. Where neither robot moves, s must still advance and the joint limits bound it;
-the cap is then :data:`~limits.tolerances.PACE_MAX`, so the timing never divides by zero.
+and the pair's cap is the least over both robots. On a kept path (raw_R = path_R) this is
+max(1, v_R / raw_R), the same float. A robot whose path does not move there (path_R = 0) gives
++inf: it bounds nothing. Where neither robot moves, s must still advance and the joint limits
+bound it; the cap is then :data:`~limits.tolerances.PACE_MAX`, so the timing never divides by
+zero.
 """
 
 from __future__ import annotations
@@ -38,11 +48,35 @@ def raw_speeds(tcp_paths_mm: list[np.ndarray], grid_s: np.ndarray) -> np.ndarray
     return np.column_stack([np.linalg.norm(np.diff(p, axis=0), axis=1) for p in tcp_paths_mm]) / steps
 
 
-def pace_cap(speeds_mm_s: np.ndarray, programmed_mm_s) -> np.ndarray:
-    """Cap on ds/dt per raw interval (N-1,) from the raw speeds (N-1, R) and programmed speeds (R,)."""
-    v = np.asarray(programmed_mm_s, dtype=float)
+def raw_interval_speeds(tcp_paths_mm: list[np.ndarray], grid_s: np.ndarray, raw_grid_s: np.ndarray) -> np.ndarray:
+    """The raw speed at each piece of a path on ``grid_s`` (N,) s, made dense from the raw run's
+    ``raw_grid_s`` (n,) s (every raw sample kept): each piece takes the chord speed of the raw
+    interval that holds it, the path's positions at two raw samples over the raw period
+    (N-1, R), mm/s. On the raw grid itself: :func:`raw_speeds`.
+
+    The raw run's speed between its samples is that chord: the cubic the path is made dense with
+    (:func:`planner.repair.rigid.densify`) is a reconstruction between them, faster than the
+    chord on part of each interval (by up to 1 % on a 20 ms cell), and its own speed taken as the
+    raw one let the program run that much faster than the raw run there.
+    """
+    if grid_s is raw_grid_s or grid_s.shape == raw_grid_s.shape:
+        return raw_speeds(tcp_paths_mm, grid_s)
+    at_raw = np.rint(np.interp(raw_grid_s, grid_s, np.arange(grid_s.shape[0]))).astype(np.int64)
+    coarse = raw_speeds([p[at_raw] for p in tcp_paths_mm], raw_grid_s)
+    return np.repeat(coarse, np.diff(at_raw), axis=0)
+
+
+def pace_cap(path_speeds_mm_s: np.ndarray, programmed_mm_s, raw_speeds_mm_s: np.ndarray | None = None) -> np.ndarray:
+    """Cap on ds/dt per raw interval (N-1,): per robot max(v_R, raw_R) / path_R, the least of both.
+
+    path_speeds_mm_s (N-1, R): the timed path's own TCP speeds |dp/ds| (:func:`raw_speeds` of
+    it); programmed_mm_s (R,); raw_speeds_mm_s (N-1, R): the raw speeds at the same s (those of
+    the path before a re-plan), or None where the path is the raw one (raw = path).
+    """
+    raw = path_speeds_mm_s if raw_speeds_mm_s is None else raw_speeds_mm_s
+    allowed = speed_caps(raw, programmed_mm_s)
     with np.errstate(divide="ignore"):
-        per_robot = np.maximum(1.0, np.where(speeds_mm_s > 0, v / speeds_mm_s, np.inf))
+        per_robot = np.where(path_speeds_mm_s > 0, allowed / path_speeds_mm_s, np.inf)
     return np.minimum(per_robot.min(axis=1), PACE_MAX)
 
 
@@ -54,22 +88,34 @@ def speed_caps(speeds_mm_s: np.ndarray, programmed_mm_s) -> np.ndarray:
 def pace_use(tcp_paths_mm: list[np.ndarray], sample_time: float, path_s: np.ndarray,
              grid_s: np.ndarray, raw_speed_mm_s: np.ndarray, programmed_mm_s) -> np.ndarray:
     """Use of the pace cap per program row (M,): the larger over both robots of the TCP's speed
-    (backward difference of its positions (M, 3) at sample_time, mm/s) over its cap there,
-    max(programmed, raw speed on the raw piece (N-1, R) that holds the row's path_s (M,) s)."""
-    caps_of_piece = speed_caps(raw_speed_mm_s, programmed_mm_s)          # (N-1, R)
+    (backward difference of its positions (M, 3) at sample_time, mm/s) over its cap along the
+    stretch of path the row covers: the largest max(programmed, raw speed) over the raw pieces
+    (N-1, R) from the previous row's path_s to this row's (M,) s.
+
+    The backward difference is the TCP's mean speed over the row's period, so it is measured
+    against the cap over the same stretch: a program at its cap everywhere, on a stretch where
+    the cap falls (a raw run slowing down while faster than programmed), has a mean speed above
+    the cap at the row's end (1.0097 on a 20 ms cell, 1.0029 at the start of a 1 ms one) and
+    none above the largest cap it passed.
+    """
+    caps = speed_caps(raw_speed_mm_s, programmed_mm_s)                  # (N-1, R)
+    caps = np.vstack([caps, caps[-1:]])  # a row past the last piece: reduceat's end index
     m = path_s.shape[0]
     use = np.empty(m)
     # in blocks of rows (the same value per row: each row's difference, norm and quotient are its
     # own): a whole program's pieces, caps and speeds at once were ~100 B a row at the plan's peak
     for first in range(0, m, PACE_BLOCK_ROWS):
         last = min(first + PACE_BLOCK_ROWS, m)
-        piece = np.clip(np.searchsorted(grid_s, path_s[first:last], side="right") - 1, 0, grid_s.shape[0] - 2)
         before = max(first - 1, 0)  # the backward difference of the block's first row
+        piece = np.clip(np.searchsorted(grid_s, path_s[before:last], side="right") - 1, 0, grid_s.shape[0] - 2)
         speed = np.column_stack([np.linalg.norm(np.diff(p[before:last], axis=0), axis=1) / sample_time
                                  for p in tcp_paths_mm])
-        if first == 0:  # the first row: at rest before the program
+        if first == 0:  # the first row: at rest before the program, its stretch its own piece
             speed = np.vstack([np.zeros((1, speed.shape[1])), speed])
-        use[first:last] = (speed / caps_of_piece[piece]).max(axis=1)
+            piece = np.r_[piece[:1], piece]
+        lo, hi = np.minimum(piece[:-1], piece[1:]), np.maximum(piece[:-1], piece[1:])
+        span = np.maximum.reduceat(caps, np.column_stack([lo, hi + 1]).ravel(), axis=0)[::2]
+        use[first:last] = (speed / span).max(axis=1)
     return use
 
 
