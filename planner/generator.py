@@ -18,9 +18,10 @@ Per robot, in its own view (u_self points from its TCP to the partner's): the sp
 ``self += (vp + Vc u_self) dt``; the heading of the line turns by the same angle in both views.
 
 Online speed override (the paper's future work: generate online, within the limits):
-``override`` scales both programmed speeds (not the corrector, which must keep the object's
-length). :meth:`CoordinatedGenerator.step` takes the override to use for this cycle;
-:class:`planner.online.OnlineStepper` chooses it with a bounded change per cycle.
+``override`` scales the programmed speeds (not the corrector, which must keep the object's
+length). :meth:`CoordinatedGenerator.step` takes the override to use for this cycle, one for
+both robots or one each; :class:`planner.online.OnlineStepper` chooses them with a bounded
+change per cycle.
 """
 
 from __future__ import annotations
@@ -142,12 +143,16 @@ class CoordinatedGenerator:
         self.dl = dl = ga.dl
         self.done = ga.at_goal and gb.at_goal and abs(dl) < DISTANCE_SETTLED_MM
 
-    def step(self, override: float = 1.0) -> None:
-        """One control cycle of length ``sample_time``; ``override`` in [0, 1] scales V^P."""
+    def step(self, override: float = 1.0, override_b: float | None = None) -> None:
+        """One control cycle of length ``sample_time``; ``override`` in [0, 1] scales V^P.
+
+        With ``override_b`` it scales A's V^P only and ``override_b`` B's (each controller has
+        its own, as each has its own programmed speed).
+        """
         ga, gb = self.robot_a, self.robot_b
         a, b = ga.p, gb.p  # the state both controllers sampled at the start of the cycle
         ga.step(b, override)
-        gb.step(a, override)
+        gb.step(a, override if override_b is None else override_b)
         a, b = ga.p, gb.p
         ga.orient(b)
         gb.orient(a)

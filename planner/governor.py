@@ -1,18 +1,30 @@
-"""The online speed governor: the override an :class:`~planner.online.OnlineStepper` runs with.
+"""The online speed governor: the overrides an :class:`~planner.online.OnlineStepper` runs with.
 
-A speed override o in [0, 1] scales both programmed speeds (never the distance corrector, which
-must keep the object's length; the paper's future work: generate online, within the limits). It
-starts at 0 (the robots are at rest) and changes by at most ``OVERRIDE_RATE * sample_time`` per
-cycle, so the override itself never makes the acceleration jump. Each cycle the governor takes
-the largest of {o + step, o, o - step} whose one-cycle look-ahead (a copy of the generator
-stepped with it, IK, the next row's finite differences) keeps every joint velocity and
-acceleration within ``GOVERNOR_MARGIN`` of its limit, and never more than the braking cap: near
-a goal the override is held to what can still ramp down to 0 before the TCP gets there (the
-programmed motion of the paper's generator otherwise stops dead on the goal, a step in
-velocity). What it cannot see coming beyond one cycle and the braking distance, it cannot
-avoid; the offline repair can.
+A speed override in [0, 1] scales a robot's programmed speed (never the distance corrector,
+which must keep the object's length; the paper's future work: generate online, within the
+limits). The governor keeps two kinds, each starting at 0 (the robots are at rest) and changing
+by at most ``OVERRIDE_RATE * sample_time`` per cycle, so no override makes the acceleration jump:
 
-The functions take the stepper (its generator, checker state and IK) and change nothing of it.
+- the *pace*, shared: the share of both programmed speeds the joint limits allow. Each cycle it
+  takes the largest of {pace + step, pace, pace - step} whose one-cycle look-ahead (the
+  stepper's :meth:`~planner.online.OnlineStepper.look_ahead`: the generator stepped with it, IK,
+  the next row's finite differences) keeps every joint velocity and acceleration within
+  ``GOVERNOR_MARGIN`` of its limit;
+- each robot's own override, the pace held to the robot's *braking cap*: near its goal a robot
+  runs no faster than it can still ramp down to 0 before its TCP gets there (the programmed
+  motion of the paper's generator otherwise stops dead on the goal, a step in velocity).
+
+The braking cap is per robot because the arrival of one robot must not throttle the other. A
+shared override held to the nearer robot's cap crawled: on the paper's layout at 300 / 500 mm/s
+robot A, pushed 0.01-0.05 mm off its goal by the corrector while B still moved, held the shared
+override at 0.01-0.08 for seconds and B crawled its last 450 mm (6.65 s online against a
+3.78 s offline program at 1 ms; 83 s against 6.5 s with the speeds swapped). The cap has no
+"arrived" exemption either: it falls continuously to 0 at the goal (a robot a hair off its goal
+returns at the braking law's sqrt(2 a e)), where the exemption below 0.01 mm let the override
+jump up and down at the threshold.
+
+What it cannot see coming beyond one cycle and the braking distance, it cannot avoid; the
+offline repair can. It reads the stepper through its public face and changes nothing of it.
 """
 
 from __future__ import annotations
@@ -21,48 +33,75 @@ import math
 
 from limits.tolerances import GOAL_REACHED_MM
 
-#: Largest change of the speed override per second when the governor acts (1/s): 0 to full
+#: Largest change of a speed override per second when the governor acts (1/s): 0 to full
 #: speed in 0.5 s, a programmed-speed ramp of 2 x speed per s (50 mm/s^2 at 25 mm/s).
 OVERRIDE_RATE = 2.0
 #: The governor keeps this share of each limit in reserve for the corrector's own motion.
 GOVERNOR_MARGIN = 0.9
 
 
-def choose_override(stepper) -> float:
-    """This cycle's override: the largest bounded change the look-ahead allows."""
-    o, step = stepper.override, stepper._override_step
-    low, high = max(0.0, o - step), min(1.0, o + step, braking_cap(stepper))
-    high = max(high, low)  # the change stays bounded even where the cap asks for more
-    for candidate in (high, min(max(o, low), high), low):
-        if look_ahead_ok(stepper, candidate):
-            return candidate
-    return low
+def choose_overrides(stepper) -> tuple[float, tuple[float, float]]:
+    """This cycle's pace and the two robots' overrides: the largest bounded change the look-ahead allows."""
+    pace, step = stepper.override, stepper.override_step
+    previous, caps = stepper.overrides, braking_caps(stepper)
+    tried = set()
+    for candidate, may_rise in ((min(1.0, pace + step), True), (pace, False)):
+        own = robot_overrides(previous, candidate, caps, step, may_rise)
+        if own not in tried:
+            tried.add(own)
+            if look_ahead_ok(stepper, own):
+                return candidate, own
+    return max(0.0, pace - step), tuple(max(0.0, min(cap, last - step)) for last, cap in zip(previous, caps))
 
 
-def braking_cap(stepper) -> float:
-    """Largest override from which both TCPs can still ramp down to 0 before their goals.
+def robot_overrides(previous: tuple, pace: float, caps: tuple, step: float, may_rise: bool) -> tuple:
+    """Each robot's override: the pace held to its braking cap, up by at most ``step`` from its
+    last one (not at all unless ``may_rise``). It falls as fast as the cap does: the cap is a
+    continuous function of the TCP's position, and a TCP the corrector helps toward its goal
+    takes it down faster than ``step`` a cycle (held to ``step``, the override lagged behind the
+    cap and the last step snapped onto the goal: 4.4 x the acceleration limit on a random cell)."""
+    return tuple(min(pace, cap, last + step if may_rise else last) for last, cap in zip(previous, caps))
+
+
+def braking_caps(stepper) -> tuple[float, float]:
+    """Each robot's largest override from which its TCP can still ramp down to 0 before its goal.
 
     Ramping down from o at ``step`` per cycle covers speed * dt * o^2 / (2 step) of path, so
-    o <= sqrt(2 step e / (speed dt)) for the remaining distance e of each robot not yet there
-    (within GOAL_REACHED_MM it has arrived: the corrector alone may keep it a hair off).
+    o <= sqrt(2 step e / (speed dt)) for the remaining distance e: a TCP speed of at most
+    sqrt(2 a e) with the braking deceleration a = OVERRIDE_RATE * speed, 0 on the goal.
+    While both robots are settling (:func:`settling`) the caps fall by ``step`` a cycle to 0.
     """
-    g, step, dt = stepper.gen, stepper._override_step, stepper.cell.sample_time
-    cap = 1.0
-    for pos, motion in ((g.a, g.ra), (g.b, g.rb)):
-        e = math.dist(pos, motion.goal)
-        if e >= GOAL_REACHED_MM and motion.speed > 0.0:
-            cap = min(cap, math.sqrt(2.0 * step * e / (motion.speed * dt)))
-    return cap
+    g, step, dt = stepper.gen, stepper.override_step, stepper.cell.sample_time
+    remaining = (math.dist(g.a, g.ra.goal), math.dist(g.b, g.rb.goal))
+    speeds = (g.ra.speed, g.rb.speed)
+    if settling(stepper, remaining, speeds):
+        return tuple(max(0.0, o - step) for o in stepper.overrides)
+    caps = []
+    for e, speed in zip(remaining, speeds):
+        caps.append(min(1.0, math.sqrt(2.0 * step * e / (speed * dt))) if speed > 0.0 else 1.0)
+    return caps[0], caps[1]
 
 
-def look_ahead_ok(stepper, override: float) -> bool:
-    """Would the next row, stepped with ``override``, keep v and a within the margin?"""
-    probe = stepper.gen.copy()
-    probe.step(override)
-    saved_gen, saved_jt1 = stepper.gen, dict(stepper._jt1)
-    stepper.gen = probe
-    _, _, joints = stepper._solve_quiet()
-    stepper.gen, stepper._jt1 = saved_gen, saved_jt1
+def settling(stepper, remaining: tuple, speeds: tuple) -> bool:
+    """Are both robots at their goals in all but the corrector's push?
+
+    A robot braking to its goal at deceleration a holds still where its approach speed
+    sqrt(2 a e) meets the corrector's push v_c: e = v_c^2 / (2 a). Robot R is dominated by the
+    corrector when it is within twice that (v_c^2 >= a e) and the push is more than the braking
+    law can hold within the reached threshold (v_c > sqrt(2 a GOAL_REACHED_MM)): then it cannot
+    reach its goal until the corrector has settled, and fighting it only slows the settling.
+    """
+    pushes = stepper.corrector_speeds()
+    for e, speed, push in zip(remaining, speeds, pushes):
+        a = OVERRIDE_RATE * speed
+        if push * push < a * e or push * push <= 2.0 * a * GOAL_REACHED_MM:
+            return False
+    return True
+
+
+def look_ahead_ok(stepper, overrides: tuple[float, float]) -> bool:
+    """Would the next row, stepped with ``overrides``, keep v and a within the margin?"""
+    joints = stepper.look_ahead(overrides)
     dt = stepper.cell.sample_time
     last, v_old = stepper.checker.last, stepper.checker.v
     vmax, amax = stepper.limits.velocity, stepper.limits.acceleration

@@ -8,11 +8,15 @@ TCP-TCP distance, reach and singularity; :mod:`limits.clearance`: the station's 
 arm-obstacle and part-obstacle, reported at the cycle a pair first comes too close).
 
 With ``governor=True`` it also slows itself down (:mod:`planner.governor`), so a loop that uses
-it directly need not wait for an offline pass.
+it directly need not wait for an offline pass. The governor works through the stepper's public
+methods: :meth:`OnlineStepper.look_ahead` (the next row a pair of overrides would give, nothing
+changed) and :meth:`OnlineStepper.set_override` (the overrides the next cycles run with), which
+a loop without the governor may call too (a feed-rate knob).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from limits.checks import DistanceFinding, PairLimits, ReachFindings, StepChecker, Violation, sort_violations
@@ -21,7 +25,7 @@ from limits.kinematics import ik_scalar_of
 from planner.cell import Cell
 from planner.frames import task2base_scalar_of
 from planner.generator import CoordinatedGenerator, motions_in_za
-from planner.governor import OVERRIDE_RATE, choose_override
+from planner.governor import OVERRIDE_RATE, choose_overrides
 
 
 @dataclass
@@ -35,8 +39,9 @@ class Cycle:
     distance_change: float  # mm
     ok: bool  # every check held at this cycle
     done: bool
-    override: float
+    override: float  # the pace: the share of the programmed speeds the limits allowed
     clearance: tuple = ()  # Violations (kind "clearance") of the pairs first too close at this cycle
+    overrides: tuple = (1.0, 1.0)  # A's and B's own override this cycle (the pace, braked near a goal)
 
 
 class OnlineStepper:
@@ -48,8 +53,11 @@ class OnlineStepper:
         self.limits = PairLimits.of(cell.robots["A"].limits, cell.robots["B"].limits)
         self.checker = StepChecker(self.limits, cell.sample_time)
         self.governor = governor
-        self.override = 0.0 if governor else 1.0
-        self._override_step = OVERRIDE_RATE * cell.sample_time
+        #: The largest change of an override per cycle the governor makes.
+        self.override_step = OVERRIDE_RATE * cell.sample_time
+        self.override, self.overrides = 1.0, (1.0, 1.0)
+        if governor:
+            self.set_override(0.0)  # the robots start at rest
         self._frames = {n: tuple(float(v) for v in cell.robots[n].task_in_base) for n in "AB"}
         self._links = {n: cell.robots[n].model.links for n in "AB"}
         self._offset = tuple(float(v) for v in cell.b_in_a)
@@ -88,28 +96,59 @@ class OnlineStepper:
     def _note_reach(self, robot: str, status: int, base: tuple) -> None:
         self.reach.note(robot, self._links[robot], status, base, self.gen.t)
 
+    def set_override(self, override: float, overrides: tuple[float, float] | None = None) -> None:
+        """The speed overrides the next cycles run with, each in [0, 1].
+
+        ``override`` scales both programmed speeds; ``overrides`` (A's, B's), when given, are what
+        each robot runs with instead (the governor's pace held to each robot's braking cap). With
+        ``governor=True`` the governor sets them again every cycle.
+        """
+        own = (override, override) if overrides is None else tuple(overrides)
+        if not all(0.0 <= o <= 1.0 for o in (override, *own)):
+            raise ValueError(f"speed overrides must lie in [0, 1], got {override!r} and {own!r}")
+        self.override, self.overrides = float(override), (float(own[0]), float(own[1]))
+
+    def look_ahead(self, overrides: tuple[float, float]) -> tuple:
+        """The joints (A.jt1..B.jt4, deg) the next cycle would give with A's and B's ``overrides``.
+
+        A copy of the generator is stepped and solved; nothing of the stepper changes (no reach
+        finding is filed, the IK's branch memory is restored).
+        """
+        saved_gen, saved_jt1, saved_reach = self.gen, dict(self._jt1), self.reach
+        probe = saved_gen.copy()
+        probe.step(*overrides)
+        self.gen, self.reach = probe, ReachFindings()
+        try:
+            return self._solve()[2]
+        finally:
+            self.gen, self._jt1, self.reach = saved_gen, saved_jt1, saved_reach
+
+    def corrector_speeds(self) -> tuple[float, float]:
+        """How fast the distance corrector alone moves A's and B's TCP in the next cycle (mm/s).
+
+        The next step of a copy of the generator with both programmed speeds held at 0: what
+        moves is the corrector's motion along the TCP line. Nothing of the stepper changes.
+        """
+        gen, dt = self.gen, self.cell.sample_time
+        probe = gen.copy()
+        probe.step(0.0)
+        return math.dist(probe.a, gen.a) / dt, math.dist(probe.b, gen.b) / dt
+
     def cycle(self) -> Cycle:
         """Advance one sample time: generator, IK, checks."""
         if self.governor:
-            self.override = choose_override(self)
+            self.set_override(*choose_overrides(self))
         gen = self.gen
-        gen.step(self.override)
+        own = self.overrides
+        gen.step(*own)
         pose_a, pose_b, joints = self._solve()
         ok = self.checker.push(joints)
         dl = gen.dl
         ok = self.distance.note(gen.t, dl) and ok
         if self.clearance.push(joints):
-            return Cycle(gen.t, pose_a, pose_b, joints, dl, ok, gen.done, self.override)
+            return Cycle(gen.t, pose_a, pose_b, joints, dl, ok, gen.done, self.override, overrides=own)
         found = tuple(f.violation() for f in self.clearance.new_findings())
-        return Cycle(gen.t, pose_a, pose_b, joints, dl, False, gen.done, self.override, found)
-
-    def _solve_quiet(self):
-        """:meth:`_solve` without filing reach findings (a look-ahead, not a cycle)."""
-        reach = self.reach
-        self.reach = ReachFindings()
-        out = self._solve()
-        self.reach = reach
-        return out
+        return Cycle(gen.t, pose_a, pose_b, joints, dl, False, gen.done, self.override, found, own)
 
     def violations(self) -> list[Violation]:
         """Close the checks (rest after the last row) and list every violation so far."""
