@@ -31,27 +31,85 @@ from __future__ import annotations
 
 import math
 
-from limits.tolerances import GOAL_REACHED_MM
+from limits.tolerances import DISTANCE_SETTLED_MM, GOAL_REACHED_MM
 
 #: Largest change of a speed override per second when the governor acts (1/s): 0 to full
 #: speed in 0.5 s, a programmed-speed ramp of 2 x speed per s (50 mm/s^2 at 25 mm/s).
 OVERRIDE_RATE = 2.0
 #: The governor keeps this share of each limit in reserve for the corrector's own motion.
 GOVERNOR_MARGIN = 0.9
+#: The pair stops settling once robots held still against the corrector's push would be within
+#: this share of the generator's end thresholds (so the last approach ends, not creeps, there).
+SETTLED_SHARE = 0.5
 
 
-def choose_overrides(stepper) -> tuple[float, tuple[float, float]]:
-    """This cycle's pace and the two robots' overrides: the largest bounded change the look-ahead allows."""
-    pace, step = stepper.override, stepper.override_step
-    previous, caps = stepper.overrides, braking_caps(stepper)
-    tried = set()
-    for candidate, may_rise in ((min(1.0, pace + step), True), (pace, False)):
-        own = robot_overrides(previous, candidate, caps, step, may_rise)
-        if own not in tried:
-            tried.add(own)
-            if look_ahead_ok(stepper, own):
-                return candidate, own
-    return max(0.0, pace - step), tuple(max(0.0, min(cap, last - step)) for last, cap in zip(previous, caps))
+class Governor:
+    """One stepper's governor: :meth:`choose` each cycle; it remembers whether the pair settles."""
+
+    def __init__(self):
+        self.settling = False
+
+    def choose(self, stepper) -> tuple[float, tuple[float, float]]:
+        """This cycle's pace and the two robots' overrides: the largest bounded change the look-ahead allows."""
+        pace, step = stepper.override, stepper.override_step
+        previous, caps = stepper.overrides, self.braking_caps(stepper)
+        tried = set()
+        for candidate, may_rise in ((min(1.0, pace + step), True), (pace, False)):
+            own = robot_overrides(previous, candidate, caps, step, may_rise)
+            if own not in tried:
+                tried.add(own)
+                if look_ahead_ok(stepper, own):
+                    return candidate, own
+        return max(0.0, pace - step), tuple(max(0.0, min(cap, last - step)) for last, cap in zip(previous, caps))
+
+    def braking_caps(self, stepper) -> tuple[float, float]:
+        """Each robot's largest override from which its TCP can still ramp down to 0 before its goal.
+
+        Ramping down from o at ``step`` per cycle covers speed * dt * o^2 / (2 step) of path, so
+        o <= sqrt(2 step e / (speed dt)) for the remaining distance e: a TCP speed of at most
+        sqrt(2 a e) with the braking deceleration a = OVERRIDE_RATE * speed, 0 on the goal.
+        While the pair settles (:meth:`update_settling`) the caps fall by ``step`` a cycle to 0.
+        """
+        g, step, dt = stepper.gen, stepper.override_step, stepper.cell.sample_time
+        remaining = (math.dist(g.a, g.ra.goal), math.dist(g.b, g.rb.goal))
+        speeds = (g.ra.speed, g.rb.speed)
+        if self.update_settling(stepper, remaining, speeds):
+            return tuple(max(0.0, o - step) for o in stepper.overrides)
+        caps = []
+        for e, speed in zip(remaining, speeds):
+            caps.append(min(1.0, math.sqrt(2.0 * step * e / (speed * dt))) if speed > 0.0 else 1.0)
+        return caps[0], caps[1]
+
+    def update_settling(self, stepper, remaining: tuple, speeds: tuple) -> bool:
+        """Does the pair settle: both robots at their goals in all but the corrector's push?
+
+        A robot braking to its goal at deceleration a holds still where its approach speed
+        sqrt(2 a e) meets the corrector's push v_c: e = v_c^2 / (2 a) off its goal, and the two
+        offsets, along the TCP line, are the distance change. The generator ends only where each
+        offset is under GOAL_REACHED_MM and their sum under DISTANCE_SETTLED_MM. Fighting a
+        stronger push only slows the corrector's settling: its push falls with the distance
+        error it integrates, which the fight holds near 0 (the tail then shrinks like 1 / t, not
+        exponentially). So the pair settles, both programmed speeds held at 0 and the corrector
+        alone moving, from the cycle both robots are within twice their hold-still distance
+        (v_c^2 >= a e) while the pushes would hold them too far off, until both the push and
+        the push its integral alone keeps (k |I| / T, the push once the distance is back) would
+        hold them within ``SETTLED_SHARE`` of those thresholds.
+        """
+        pushes = stepper.corrector_speeds()
+        g = stepper.gen
+        kept = [r.motion.gain * abs(r.i) / r.motion.integral_time for r in (g.robot_a, g.robot_b)]
+        if not self.settling:
+            near = all(p * p >= OVERRIDE_RATE * speed * e for e, speed, p in zip(remaining, speeds, pushes))
+            self.settling = near and not _would_end(pushes, speeds)
+        else:
+            self.settling = not (_would_end(pushes, speeds) and _would_end(kept, speeds))
+        return self.settling
+
+
+def _would_end(pushes, speeds) -> bool:
+    """Would robots held still against these pushes (mm/s) be within ``SETTLED_SHARE`` of the end?"""
+    offsets = [p * p / (2.0 * OVERRIDE_RATE * speed) if speed > 0.0 else 0.0 for p, speed in zip(pushes, speeds)]
+    return max(offsets) <= SETTLED_SHARE * GOAL_REACHED_MM and sum(offsets) <= SETTLED_SHARE * DISTANCE_SETTLED_MM
 
 
 def robot_overrides(previous: tuple, pace: float, caps: tuple, step: float, may_rise: bool) -> tuple:
@@ -61,42 +119,6 @@ def robot_overrides(previous: tuple, pace: float, caps: tuple, step: float, may_
     takes it down faster than ``step`` a cycle (held to ``step``, the override lagged behind the
     cap and the last step snapped onto the goal: 4.4 x the acceleration limit on a random cell)."""
     return tuple(min(pace, cap, last + step if may_rise else last) for last, cap in zip(previous, caps))
-
-
-def braking_caps(stepper) -> tuple[float, float]:
-    """Each robot's largest override from which its TCP can still ramp down to 0 before its goal.
-
-    Ramping down from o at ``step`` per cycle covers speed * dt * o^2 / (2 step) of path, so
-    o <= sqrt(2 step e / (speed dt)) for the remaining distance e: a TCP speed of at most
-    sqrt(2 a e) with the braking deceleration a = OVERRIDE_RATE * speed, 0 on the goal.
-    While both robots are settling (:func:`settling`) the caps fall by ``step`` a cycle to 0.
-    """
-    g, step, dt = stepper.gen, stepper.override_step, stepper.cell.sample_time
-    remaining = (math.dist(g.a, g.ra.goal), math.dist(g.b, g.rb.goal))
-    speeds = (g.ra.speed, g.rb.speed)
-    if settling(stepper, remaining, speeds):
-        return tuple(max(0.0, o - step) for o in stepper.overrides)
-    caps = []
-    for e, speed in zip(remaining, speeds):
-        caps.append(min(1.0, math.sqrt(2.0 * step * e / (speed * dt))) if speed > 0.0 else 1.0)
-    return caps[0], caps[1]
-
-
-def settling(stepper, remaining: tuple, speeds: tuple) -> bool:
-    """Are both robots at their goals in all but the corrector's push?
-
-    A robot braking to its goal at deceleration a holds still where its approach speed
-    sqrt(2 a e) meets the corrector's push v_c: e = v_c^2 / (2 a). Robot R is dominated by the
-    corrector when it is within twice that (v_c^2 >= a e) and the push is more than the braking
-    law can hold within the reached threshold (v_c > sqrt(2 a GOAL_REACHED_MM)): then it cannot
-    reach its goal until the corrector has settled, and fighting it only slows the settling.
-    """
-    pushes = stepper.corrector_speeds()
-    for e, speed, push in zip(remaining, speeds, pushes):
-        a = OVERRIDE_RATE * speed
-        if push * push < a * e or push * push <= 2.0 * a * GOAL_REACHED_MM:
-            return False
-    return True
 
 
 def look_ahead_ok(stepper, overrides: tuple[float, float]) -> bool:

@@ -25,7 +25,7 @@ from limits.kinematics import ik_scalar_of
 from planner.cell import Cell
 from planner.frames import task2base_scalar_of
 from planner.generator import CoordinatedGenerator, motions_in_za
-from planner.governor import OVERRIDE_RATE, choose_overrides
+from planner.governor import OVERRIDE_RATE, Governor
 
 
 @dataclass
@@ -52,7 +52,7 @@ class OnlineStepper:
         self.gen = CoordinatedGenerator(*motions_in_za(cell), cell.sample_time)
         self.limits = PairLimits.of(cell.robots["A"].limits, cell.robots["B"].limits)
         self.checker = StepChecker(self.limits, cell.sample_time)
-        self.governor = governor
+        self.governor = Governor() if governor else None
         #: The largest change of an override per cycle the governor makes.
         self.override_step = OVERRIDE_RATE * cell.sample_time
         self.override, self.overrides = 1.0, (1.0, 1.0)
@@ -137,7 +137,7 @@ class OnlineStepper:
     def cycle(self) -> Cycle:
         """Advance one sample time: generator, IK, checks."""
         if self.governor:
-            self.set_override(*choose_overrides(self))
+            self.set_override(*self.governor.choose(self))
         gen = self.gen
         own = self.overrides
         gen.step(*own)
