@@ -34,7 +34,7 @@ from benchmarks.run import BRISK, _brisk  # noqa: E402
 from planner.cell import load_cell, parse_cell  # noqa: E402
 from planner.online import OnlineStepper  # noqa: E402
 from planner.pipeline import plan  # noqa: E402
-from tests.helpers import BUNDLED_CELLS, random_cell_text  # noqa: E402
+from tests.helpers import BUNDLED_CELLS, fd, random_cell_text  # noqa: E402
 
 #: The governed run stops (not ended) after this many times the offline program's duration.
 ONLINE_GIVE_UP = 20.0
@@ -48,11 +48,7 @@ def governed_run(cell, give_up_s: float) -> dict:
         c = stepper.cycle()
         rows.append(c.joints)
         worst_dl = max(worst_dl, abs(c.distance_change))
-    q = np.array(rows)
-    dt = cell.sample_time
-    pad = np.concatenate([q[:1], q[:1], q, q[-1:], q[-1:]])  # at rest before and after
-    v = np.diff(pad, axis=0) / dt
-    a = np.diff(v, axis=0) / dt
+    v, a, _ = fd(np.array(rows), cell.sample_time)  # at rest before and after
     vmax = np.concatenate([cell.robots[n].limits.velocity for n in "AB"])
     amax = np.concatenate([cell.robots[n].limits.acceleration for n in "AB"])
     return {"online_s": c.t, "ended": bool(c.done), "v_use": float((np.abs(v) / vmax).max()),

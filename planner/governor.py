@@ -91,7 +91,7 @@ class Governor:
         error it integrates, which the fight holds near 0 (the tail then shrinks like 1 / t, not
         exponentially). So the pair settles, both programmed speeds held at 0 and the corrector
         alone moving, from the cycle both robots are within twice their hold-still distance
-        (v_c^2 >= a e) while the pushes would hold them too far off, until both the push and
+        (v_c^2 >= a e) or the reached threshold while the pushes would hold them too far off, until both the push and
         the push its integral alone keeps (k |I| / T, the push once the distance is back) would
         hold them within ``SETTLED_SHARE`` of those thresholds.
         """
@@ -99,7 +99,8 @@ class Governor:
         g = stepper.gen
         kept = [r.motion.gain * abs(r.i) / r.motion.integral_time for r in (g.robot_a, g.robot_b)]
         if not self.settling:
-            near = all(p * p >= OVERRIDE_RATE * speed * e for e, speed, p in zip(remaining, speeds, pushes))
+            near = all(e < GOAL_REACHED_MM or p * p >= OVERRIDE_RATE * speed * e
+                       for e, speed, p in zip(remaining, speeds, pushes))
             self.settling = near and not _would_end(pushes, speeds)
         else:
             self.settling = not (_would_end(pushes, speeds) and _would_end(kept, speeds))

@@ -1,43 +1,130 @@
-"""The online governor on every bundled cell: the online rows alone meet the velocity and
-acceleration limits, rest before and after included, and both goals are reached."""
+"""The online governor: on every bundled cell, on the paper's layout at brisk speeds and on seeded
+random cells the governed online rows alone meet the velocity and acceleration limits (finite
+differences at the period, rest before and after, computed here), both goals are reached, and the
+run is not much longer than ``plan``'s offline program for the same cell (planned here)."""
 
 from __future__ import annotations
 
+import math
+import tomllib
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from planner.cell import load_cell
+from benchmarks.online_governor_bench import random_plain
+from planner.cell import load_cell, parse_cell
 from planner.governor import OVERRIDE_RATE
 from planner.online import OnlineStepper
+from planner.pipeline import plan
+from tests.helpers import PAPER_CELL, fd
 
 ROOT = Path(__file__).resolve().parents[2]
 CELLS = sorted((ROOT / "cells").glob("*.toml"))
+#: Governed online / offline program: the bound the governor keeps on brisk and plain cells.
+ONLINE_OVER_OFFLINE = 1.3
+
+
+def governed(cell) -> tuple[np.ndarray, list]:
+    """The governed run to its end: joint rows (rest row first) and the cycles."""
+    stepper = OnlineStepper(cell, governor=True)
+    rows, cycles = [stepper.first[2]], []
+    while not cycles or not (cycles[-1].done or cycles[-1].t > 2 * cell.max_duration):
+        cycles.append(stepper.cycle())
+        rows.append(cycles[-1].joints)
+    kinds = {f.kind for f in stepper.violations()}
+    assert not kinds & {"velocity", "acceleration"}, kinds  # its own checks agree with the FD below
+    return np.array(rows), cycles
+
+
+def assert_within_limits(cell, rows: np.ndarray, cycles: list) -> None:
+    assert cycles[-1].done
+    v, a, _ = fd(rows, cell.sample_time)  # at rest before and after
+    vmax = np.concatenate([cell.robots[n].limits.velocity for n in "AB"])
+    amax = np.concatenate([cell.robots[n].limits.acceleration for n in "AB"])
+    assert (np.abs(v) <= vmax).all(), (np.abs(v) / vmax).max()
+    assert (np.abs(a) <= amax).all(), (np.abs(a) / amax).max()
+    last = cycles[-1]
+    for name, tcp in (("A", last.tcp_a_in_za), ("B", last.tcp_b_in_zb)):
+        assert np.linalg.norm(np.array(tcp[:3]) - cell.robots[name].goal) < 0.01
 
 
 @pytest.mark.parametrize("path", CELLS, ids=[p.stem for p in CELLS])
 def test_governed_online_rows_meet_velocity_and_acceleration_limits(path):
     cell = load_cell(path)
     stepper = OnlineStepper(cell, governor=True)
-    rows, overrides = [stepper.first[2]], [0.0]
-    while True:
-        c = stepper.cycle()
-        rows.append(c.joints)
-        overrides.append(c.override)
-        if c.done or c.t > 2 * cell.max_duration:
-            break
-    assert c.done
-    q = np.array(rows)
-    dt = cell.sample_time
-    pad = np.concatenate([q[:1], q[:1], q, q[-1:], q[-1:]])  # at rest before and after
-    v = np.diff(pad, axis=0) / dt
-    a = np.diff(v, axis=0) / dt
-    vmax = np.concatenate([cell.robots[n].limits.velocity for n in "AB"])
-    amax = np.concatenate([cell.robots[n].limits.acceleration for n in "AB"])
-    assert (np.abs(v) <= vmax).all()
-    assert (np.abs(a) <= amax).all()
-    # the override changed by at most OVERRIDE_RATE * dt per cycle, from 0 (rest)
-    assert np.abs(np.diff(overrides)).max() <= OVERRIDE_RATE * dt * (1 + 1e-12)
-    for name, tcp in (("A", c.tcp_a_in_za), ("B", c.tcp_b_in_zb)):
-        assert np.linalg.norm(np.array(tcp[:3]) - cell.robots[name].goal) < 0.01
+    rows, cycles = [stepper.first[2]], []
+    while not cycles or not (cycles[-1].done or cycles[-1].t > 2 * cell.max_duration):
+        cycles.append(stepper.cycle())
+        rows.append(cycles[-1].joints)
+    assert_within_limits(cell, np.array(rows), cycles)
+    step = OVERRIDE_RATE * cell.sample_time * (1 + 1e-12)
+    # the pace changes by at most OVERRIDE_RATE * dt per cycle, from 0 (rest); each robot's own
+    # override rises by at most that, and never above the pace
+    pace = np.array([0.0] + [c.override for c in cycles])
+    own = np.array([(0.0, 0.0)] + [c.overrides for c in cycles])
+    assert np.abs(np.diff(pace)).max() <= step
+    assert np.diff(own, axis=0).max() <= step
+    assert (own >= 0.0).all() and (own <= pace[:, None]).all()
+
+
+# --- the paper's layout at brisk speeds ----------------------------------------------------------
+
+@pytest.fixture(scope="module", params=[(300.0, 500.0), (500.0, 300.0)], ids=["A300-B500", "A500-B300"])
+def brisk(request):
+    """cells/paper_table2.toml with brisk programmed speeds (A, B in mm/s) and the 5 mm distance
+    tolerance of brisk cells; its offline program and its governed online run."""
+    data = tomllib.loads(PAPER_CELL.read_text())
+    data["robots"]["A"]["speed"], data["robots"]["B"]["speed"] = request.param
+    data["distance_tolerance"] = 5.0
+    cell = parse_cell(data, "<brisk paper layout>", "brisk")
+    offline = plan(cell)
+    assert offline.go
+    rows, cycles = governed(cell)
+    return cell, offline.program.duration_s, rows, cycles
+
+
+@pytest.mark.slow
+def test_brisk_paper_layout_online_within_its_limits_and_close_to_its_offline_program(brisk):
+    cell, offline_s, rows, cycles = brisk
+    assert_within_limits(cell, rows, cycles)
+    assert max(abs(c.distance_change) for c in cycles) <= cell.distance_tolerance
+    # a shared override held to the first robot's braking cap crawled: 1.76 x and 12.8 x
+    assert cycles[-1].t <= ONLINE_OVER_OFFLINE * offline_s, (cycles[-1].t, offline_s)
+
+
+@pytest.mark.slow
+def test_one_robots_arrival_does_not_hold_the_other_down(brisk):
+    cell, _, _, cycles = brisk
+    alone = {n: np.linalg.norm(r.goal - r.start[:3]) / r.speed for n, r in cell.robots.items()}  # s
+    first = min(alone, key=alone.get)  # the first there
+    i, j = "AB".index(first), 1 - "AB".index(first)
+    second = "AB"[j]
+    braking = cell.robots[second].speed / (2.0 * OVERRIDE_RATE)  # mm: its ramp from full speed to 0
+    goal = np.array(cell.robots[second].goal)
+    far = [c for c in cycles if np.linalg.norm(np.array((c.tcp_a_in_za, c.tcp_b_in_zb)[j][:3]) - goal) > 2 * braking]
+    braking_first = [c for c in far if c.overrides[i] < c.override]
+    # the first brakes for its own goal for a while the other still has far to go ...
+    assert len(braking_first) * cell.sample_time > 0.3
+    assert all(c.overrides[j] == c.override for c in braking_first)  # ... which runs at the pace
+    assert min(c.override for c in braking_first) > 0.9  # ... and the pace is not held down
+
+
+# --- seeded random plain cells -------------------------------------------------------------------
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [11, 12, 13])
+def test_random_plain_cells_online_within_limits_and_close_to_offline(seed):
+    data = random_plain(np.random.default_rng(seed))
+    data["sample_time"] = 0.004  # coarse: a quarter of the cycles at 1 ms
+    cell = parse_cell(data, f"<random plain {seed}>", f"random-{seed}")
+    offline = plan(cell)
+    if not offline.go:
+        pytest.skip(f"seed {seed}: no-go offline, nothing to compare")
+    rows, cycles = governed(cell)
+    assert_within_limits(cell, rows, cycles)
+    # the governor does not make the object's length worse than the ungoverned generator does
+    free = OnlineStepper(cell)
+    worst_free = max(abs(free.cycle().distance_change) for _ in range(len(cycles)))
+    assert max(abs(c.distance_change) for c in cycles) <= max(cell.distance_tolerance, worst_free)
+    assert cycles[-1].t <= ONLINE_OVER_OFFLINE * offline.program.duration_s, (cycles[-1].t, offline.program.duration_s)
