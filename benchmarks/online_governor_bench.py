@@ -101,7 +101,8 @@ def cells(seed: int, n: int):
         if data is None:
             break
         yield f"random-{i}", "random-plain", parse_cell(data, f"<random {seed} {i}>", f"random-{i}")
-        yield f"random-{i}-brisk", "random-brisk", parse_cell(brisk_copy(data), f"<random {seed} {i}>", f"random-{i}-brisk")
+        name = f"random-{i}-brisk"
+        yield name, "random-brisk", parse_cell(brisk_copy(data), f"<random {seed} {i}>", name)
 
 
 def summary(rows: list[dict]) -> dict:

@@ -2,7 +2,7 @@
 
 A speed override in [0, 1] scales a robot's programmed speed (never the distance corrector,
 which must keep the object's length; the paper's future work: generate online, within the
-limits). The governor keeps two kinds, each starting at 0 (the robots are at rest) and changing
+limits). The governor keeps two kinds, each starting at 0 (the robots are at rest) and rising
 by at most ``OVERRIDE_RATE * sample_time`` per cycle, so no override makes the acceleration jump:
 
 - the *pace*, shared: the share of both programmed speeds the joint limits allow. Each cycle it
@@ -17,14 +17,33 @@ by at most ``OVERRIDE_RATE * sample_time`` per cycle, so no override makes the a
 The braking cap is per robot because the arrival of one robot must not throttle the other. A
 shared override held to the nearer robot's cap crawled: on the paper's layout at 300 / 500 mm/s
 robot A, pushed 0.01-0.05 mm off its goal by the corrector while B still moved, held the shared
-override at 0.01-0.08 for seconds and B crawled its last 450 mm (6.65 s online against a
-3.78 s offline program at 1 ms; 83 s against 6.5 s with the speeds swapped). The cap has no
-"arrived" exemption either: it falls continuously to 0 at the goal (a robot a hair off its goal
-returns at the braking law's sqrt(2 a e)), where the exemption below 0.01 mm let the override
-jump up and down at the threshold.
+override at 0.01-0.08 and B crawled its last 450 mm. The cap has no "arrived" exemption either:
+it falls continuously to 0 at the goal (a robot a hair off returns at the braking law's
+sqrt(2 a e)); the exemption below GOAL_REACHED_MM let the override jump at the threshold.
+
+Where both robots are at their goals in all but the corrector's push, the pair *settles*
+(:meth:`Governor.update_settling`): both programmed speeds held at 0 while the corrector alone
+moves, until its push would let them end. Fighting the push (the braking law holding each robot
+where sqrt(2 a e) meets it) held the distance error the corrector integrates near 0, so its
+windup unwound like 1 / t: seconds of tail over hundredths of a millimetre.
+
+Measured (``python benchmarks/online_governor_bench.py --seed 1 --n 8``), governed online /
+offline program: the paper's layout at 300 / 500 mm/s, 1 ms, 6.65 s / 3.79 s = 1.75 with the
+shared cap, 4.70 s = 1.24 now; at 500 / 300 mm/s 83.0 s / 6.50 s = 12.8, now 7.69 s = 1.18.
+Tried and dropped: a faster OVERRIDE_RATE (8 / s: plain cells better, brisk random cells worse,
+one broke an acceleration limit), and a look-ahead that also holds the distance change on course
+within the tolerance (slower by up to 3.6 x and the distance still broken: on those cells the
+corrector's own lag makes it, not the programmed speeds). What bounds the rest: the override
+ramps (0.5 s to full speed and back), and the settling, which runs at the corrector's slow mode
+(time constant about (k_A + k_B) / (k_A / T_A + k_B / T_B), 0.2-0.7 s) where the offline
+re-timing crosses the same tail in a few samples; an override can only slow the programmed
+motion toward the goals, never undo the corrector's windup. Short brisk cells (offline about
+1 s) stay at 2-3 x.
 
 What it cannot see coming beyond one cycle and the braking distance, it cannot avoid; the
-offline repair can. It reads the stepper through its public face and changes nothing of it.
+offline repair can. It reads the stepper through its public face (``look_ahead``,
+``corrector_speeds``, ``override``, ``overrides``, ``override_step``, the generator's and the
+checker's state) and changes nothing of it; the stepper sets what it chooses.
 """
 
 from __future__ import annotations
@@ -90,20 +109,25 @@ class Governor:
         stronger push only slows the corrector's settling: its push falls with the distance
         error it integrates, which the fight holds near 0 (the tail then shrinks like 1 / t, not
         exponentially). So the pair settles, both programmed speeds held at 0 and the corrector
-        alone moving, from the cycle both robots are within twice their hold-still distance
-        (v_c^2 >= a e) or the reached threshold while the pushes would hold them too far off, until both the push and
-        the push its integral alone keeps (k |I| / T, the push once the distance is back) would
+        alone moving, from the cycle both robots are within their braking distance and twice
+        their hold-still distance (v_c^2 >= a e), or within the reached threshold, while the pushes would hold them too far off,
+        until both the push and the push the integral alone keeps (k |I| / T of the paper's PI
+        corrector, read from each robot's generator: its push once the distance is back) would
         hold them within ``SETTLED_SHARE`` of those thresholds.
         """
-        pushes = stepper.corrector_speeds()
-        g = stepper.gen
-        kept = [r.motion.gain * abs(r.i) / r.motion.integral_time for r in (g.robot_a, g.robot_b)]
         if not self.settling:
+            # within its braking distance speed / (2 OVERRIDE_RATE) or reached (the corrector's
+            # push, a probe step, is only asked for then)
+            if not all(e < GOAL_REACHED_MM or 2.0 * OVERRIDE_RATE * e <= speed for e, speed in zip(remaining, speeds)):
+                return False
+            pushes = stepper.corrector_speeds()
             near = all(e < GOAL_REACHED_MM or p * p >= OVERRIDE_RATE * speed * e
                        for e, speed, p in zip(remaining, speeds, pushes))
             self.settling = near and not _would_end(pushes, speeds)
         else:
-            self.settling = not (_would_end(pushes, speeds) and _would_end(kept, speeds))
+            g = stepper.gen
+            kept = [r.motion.gain * abs(r.i) / r.motion.integral_time for r in (g.robot_a, g.robot_b)]
+            self.settling = not (_would_end(stepper.corrector_speeds(), speeds) and _would_end(kept, speeds))
         return self.settling
 
 

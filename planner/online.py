@@ -103,10 +103,10 @@ class OnlineStepper:
         each robot runs with instead (the governor's pace held to each robot's braking cap). With
         ``governor=True`` the governor sets them again every cycle.
         """
-        own = (override, override) if overrides is None else tuple(overrides)
-        if not all(0.0 <= o <= 1.0 for o in (override, *own)):
-            raise ValueError(f"speed overrides must lie in [0, 1], got {override!r} and {own!r}")
-        self.override, self.overrides = float(override), (float(own[0]), float(own[1]))
+        oa, ob = (override, override) if overrides is None else overrides
+        if not (0.0 <= override <= 1.0 and 0.0 <= oa <= 1.0 and 0.0 <= ob <= 1.0):  # NaN fails too
+            raise ValueError(f"speed overrides must lie in [0, 1], got {override!r} and {(oa, ob)!r}")
+        self.override, self.overrides = float(override), (float(oa), float(ob))
 
     def look_ahead(self, overrides: tuple[float, float]) -> tuple:
         """The joints (A.jt1..B.jt4, deg) the next cycle would give with A's and B's ``overrides``.

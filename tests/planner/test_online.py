@@ -199,3 +199,59 @@ def test_governor_on_the_paper_cell_respects_velocity_and_acceleration(paper_cel
     acc = np.concatenate([cell.robots[n].limits.acceleration for n in "AB"])
     assert (np.abs(v) <= limits).all()
     assert (np.abs(a) <= acc).all()
+
+
+# --- the stepper's face for the governor (and any loop): overrides, look-ahead, corrector ---------
+
+def test_look_ahead_is_the_next_cycle_and_changes_nothing(paper_cell_path):
+    cell = load_cell(paper_cell_path)
+    stepper = OnlineStepper(cell)
+    for _ in range(300):
+        stepper.cycle()
+    before = (stepper.gen.a, stepper.gen.b, stepper.gen.k, list(stepper.checker.last), stepper.override)
+    ahead = stepper.look_ahead((0.25, 0.75))
+    probe = stepper.gen.copy()
+    probe.step(0.0)
+    corrector = (np.array(probe.a), np.array(probe.b))
+    assert (stepper.gen.a, stepper.gen.b, stepper.gen.k, list(stepper.checker.last), stepper.override) == before
+    stepper.set_override(0.75, (0.25, 0.75))
+    c = stepper.cycle()
+    assert ahead == c.joints
+    assert c.override == 0.75 and c.overrides == (0.25, 0.75)
+    # each TCP moved by its programmed speed x its own override toward its goal, plus what the
+    # corrector alone moves it (a copy of the generator stepped at override 0 from the same state)
+    dt = cell.sample_time
+    b_za = np.array(c.tcp_b_in_zb[:3]) + [800.0, -600.0, 0.0]
+    goals_in_za = ([300.0, 500.0, 100.0], [1100.0, 1100.0, 100.0])  # B's: (300, 1700, 100) + b_in_a
+    for p0, p1, corrected, goal, vp in ((before[0], c.tcp_a_in_za[:3], corrector[0], goals_in_za[0], 0.25 * 10.0),
+                                        (before[1], b_za, corrector[1], goals_in_za[1], 0.75 * 200.0)):
+        programmed = (np.array(p1) - corrected) / dt
+        to_goal = np.array(goal) - p0
+        np.testing.assert_allclose(programmed, vp * to_goal / np.linalg.norm(to_goal), atol=1e-6)
+
+
+def test_set_override_takes_only_shares_of_the_programmed_speeds(paper_cell_path):
+    stepper = OnlineStepper(load_cell(paper_cell_path))
+    for bad in (-0.1, 1.5, float("nan")):
+        with pytest.raises(ValueError):
+            stepper.set_override(bad)
+    with pytest.raises(ValueError):
+        stepper.set_override(0.5, (0.5, 2.0))
+    assert stepper.override == 1.0 and stepper.overrides == (1.0, 1.0)
+
+
+def test_corrector_speeds_are_what_moves_with_the_programmed_speeds_at_zero(paper_cell_path):
+    cell = load_cell(paper_cell_path)
+    stepper = OnlineStepper(cell)
+    assert stepper.corrector_speeds() == (0.0, 0.0)  # at the start the distance is exact
+    for _ in range(500):
+        stepper.cycle()
+    pushes = stepper.corrector_speeds()
+    assert min(pushes) > 1.0  # B has pulled the line: the corrector works
+    a0, b0 = np.array(stepper.gen.a), np.array(stepper.gen.b)
+    stepper.set_override(0.0)
+    c = stepper.cycle()
+    dt = cell.sample_time
+    b_za = np.array(c.tcp_b_in_zb[:3]) + [800.0, -600.0, 0.0]
+    assert np.linalg.norm(np.array(c.tcp_a_in_za[:3]) - a0) / dt == pytest.approx(pushes[0], rel=1e-9)
+    assert np.linalg.norm(b_za - b0) / dt == pytest.approx(pushes[1], rel=1e-9)
