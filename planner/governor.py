@@ -27,23 +27,34 @@ moves, until its push would let them end. Fighting the push (the braking law hol
 where sqrt(2 a e) meets it) held the distance error the corrector integrates near 0, so its
 windup unwound like 1 / t: seconds of tail over hundredths of a millimetre.
 
-Measured (``python benchmarks/online_governor_bench.py --seed 1 --n 8``), governed online /
+Measured (``python benchmarks/online_governor_bench.py --seed S --n 20``), governed online /
 offline program: the paper's layout at 300 / 500 mm/s, 1 ms, 6.65 s / 3.79 s = 1.75 with the
 shared cap, 4.70 s = 1.24 now; at 500 / 300 mm/s 83.0 s / 6.50 s = 12.8, now 7.69 s = 1.18.
+Random plain cells (seeds 1, 7, 20261218): p50 1.11-1.36, p90 1.38-1.82, max 1.95 (seed 1
+before: p50 1.53, max 3.35); their brisk copies p50 2.2-2.7, max 3.3-7.9 (before: 5.4, one
+never ended).
+
 Tried and dropped: a faster OVERRIDE_RATE (8 / s: plain cells better, brisk random cells worse,
-one broke an acceleration limit), and a look-ahead that also holds the distance change on course
-within the tolerance (slower by up to 3.6 x and the distance still broken: on those cells the
-corrector's own lag makes it, not the programmed speeds). What bounds the rest: the override
-ramps (0.5 s to full speed and back), and the settling, which runs at the corrector's slow mode
-(time constant about (k_A + k_B) / (k_A / T_A + k_B / T_B), 0.2-0.7 s) where the offline
-re-timing crosses the same tail in a few samples; an override can only slow the programmed
-motion toward the goals, never undo the corrector's windup. Short brisk cells (offline about
-1 s) stay at 2-3 x.
+one broke an acceleration limit); a rise 4 x faster than the fall (brisk paper layout 1.19,
+random plain cells all under 1.3 on seed 1, but the distance change grew past the 5 mm
+tolerance on the paper's layout at 600 / 1000 mm/s and on two random brisk cells, which it kept
+before); the generator's landing offset p dt in the hold-still distance (exact where the last
+step lands: the paper's layout at 4 ms 1.32 -> 1.28 and one random brisk cell 7.9 -> 4.9, but 12
+other cells of seed 1 slower by 0.01-0.44, as the pair then settles longer); and a look-ahead
+that also holds the distance change on course within the tolerance (slower by up to 3.6 x and
+the distance still broken: on those cells the corrector's own lag makes it, not the programmed
+speeds). What bounds the rest: the override ramps (0.5 s to full speed and back, whatever the
+speed), and the settling, which runs at the corrector's slow mode (time constant about
+(k_A + k_B) / (k_A / T_A + k_B / T_B), 0.2-0.7 s) where the offline re-timing crosses the same
+tail in a few samples; with unequal gains the corrector alone also carries the pair along the
+TCP line while it settles (12 mm on one random cell), which the last approach must take back. An
+override can only slow the programmed motion toward the goals, never undo the corrector's windup.
 
 What it cannot see coming beyond one cycle and the braking distance, it cannot avoid; the
 offline repair can. It reads the stepper through its public face (``look_ahead``,
-``corrector_speeds``, ``override``, ``overrides``, ``override_step``, the generator's and the
-checker's state) and changes nothing of it; the stepper sets what it chooses.
+``corrector_speeds``, ``integral_pushes``, ``to_goals_mm``, ``speeds``, ``override``,
+``overrides``, ``override_step``, its cell, limits and checker's last row and velocity) and
+changes nothing of it; the stepper sets what it chooses (``set_override``).
 """
 
 from __future__ import annotations
@@ -89,9 +100,8 @@ class Governor:
         sqrt(2 a e) with the braking deceleration a = OVERRIDE_RATE * speed, 0 on the goal.
         While the pair settles (:meth:`update_settling`) the caps fall by ``step`` a cycle to 0.
         """
-        g, step, dt = stepper.gen, stepper.override_step, stepper.cell.sample_time
-        remaining = (math.dist(g.a, g.ra.goal), math.dist(g.b, g.rb.goal))
-        speeds = (g.ra.speed, g.rb.speed)
+        step, dt = stepper.override_step, stepper.cell.sample_time
+        remaining, speeds = stepper.to_goals_mm(), stepper.speeds
         if self.update_settling(stepper, remaining, speeds):
             return tuple(max(0.0, o - step) for o in stepper.overrides)
         caps = []
@@ -110,23 +120,22 @@ class Governor:
         error it integrates, which the fight holds near 0 (the tail then shrinks like 1 / t, not
         exponentially). So the pair settles, both programmed speeds held at 0 and the corrector
         alone moving, from the cycle both robots are within their braking distance and twice
-        their hold-still distance (v_c^2 >= a e), or within the reached threshold, while the pushes would hold them too far off,
-        until both the push and the push the integral alone keeps (k |I| / T of the paper's PI
-        corrector, read from each robot's generator: its push once the distance is back) would
+        their hold-still distance (v_c^2 >= a e), or within the reached threshold, while the
+        pushes would hold them too far off, until both the push and the push the integral alone
+        keeps (k |I| / T of the paper's PI corrector: its push once the distance is back) would
         hold them within ``SETTLED_SHARE`` of those thresholds.
         """
         if not self.settling:
             # within its braking distance speed / (2 OVERRIDE_RATE) or reached (the corrector's
             # push, a probe step, is only asked for then)
-            if not all(e < GOAL_REACHED_MM or 2.0 * OVERRIDE_RATE * e <= speed for e, speed in zip(remaining, speeds)):
+            if not all(e < GOAL_REACHED_MM or 2.0 * OVERRIDE_RATE * e <= v for e, v in zip(remaining, speeds)):
                 return False
             pushes = stepper.corrector_speeds()
             near = all(e < GOAL_REACHED_MM or p * p >= OVERRIDE_RATE * speed * e
                        for e, speed, p in zip(remaining, speeds, pushes))
             self.settling = near and not _would_end(pushes, speeds)
         else:
-            g = stepper.gen
-            kept = [r.motion.gain * abs(r.i) / r.motion.integral_time for r in (g.robot_a, g.robot_b)]
+            kept = stepper.integral_pushes()
             self.settling = not (_would_end(stepper.corrector_speeds(), speeds) and _would_end(kept, speeds))
         return self.settling
 

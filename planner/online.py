@@ -55,6 +55,8 @@ class OnlineStepper:
         self.governor = Governor() if governor else None
         #: The largest change of an override per cycle the governor makes.
         self.override_step = OVERRIDE_RATE * cell.sample_time
+        #: A's and B's programmed speeds (mm/s), what an override of 1 runs.
+        self.speeds = (self.gen.ra.speed, self.gen.rb.speed)
         self.override, self.overrides = 1.0, (1.0, 1.0)
         if governor:
             self.set_override(0.0)  # the robots start at rest
@@ -122,6 +124,16 @@ class OnlineStepper:
             return self._solve()[2]
         finally:
             self.gen, self._jt1, self.reach = saved_gen, saved_jt1, saved_reach
+
+    def to_goals_mm(self) -> tuple[float, float]:
+        """How far A's and B's TCPs are from their goals now (mm)."""
+        g = self.gen
+        return math.dist(g.a, g.ra.goal), math.dist(g.b, g.rb.goal)
+
+    def integral_pushes(self) -> tuple[float, float]:
+        """The speed the corrector's integral term alone gives A's and B's TCP (mm/s): k |I| / T
+        of the paper's PI on the distance change, its push once the distance is back."""
+        return tuple(r.motion.gain * abs(r.i) / r.motion.integral_time for r in (self.gen.robot_a, self.gen.robot_b))
 
     def corrector_speeds(self) -> tuple[float, float]:
         """How fast the distance corrector alone moves A's and B's TCP in the next cycle (mm/s).

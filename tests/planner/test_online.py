@@ -255,3 +255,18 @@ def test_corrector_speeds_are_what_moves_with_the_programmed_speeds_at_zero(pape
     b_za = np.array(c.tcp_b_in_zb[:3]) + [800.0, -600.0, 0.0]
     assert np.linalg.norm(np.array(c.tcp_a_in_za[:3]) - a0) / dt == pytest.approx(pushes[0], rel=1e-9)
     assert np.linalg.norm(b_za - b0) / dt == pytest.approx(pushes[1], rel=1e-9)
+
+
+def test_distances_to_goals_and_the_integral_push_from_the_cycles(paper_cell_path):
+    cell = load_cell(paper_cell_path)
+    stepper = OnlineStepper(cell)
+    assert stepper.to_goals_mm() == pytest.approx((math.hypot(300, 500), math.hypot(300, 1700)), abs=1e-9)
+    assert stepper.speeds == (10.0, 200.0) and stepper.integral_pushes() == (0.0, 0.0)
+    dls = [0.0]  # each cycle integrates the distance change it starts from (dt each)
+    for _ in range(700):
+        dls.append(stepper.cycle().distance_change)
+    integral = sum(dls[:-1]) * cell.sample_time
+    push = 20.0 * abs(integral) / 0.2  # both robots: gain 20, integral time 0.2 s
+    assert stepper.integral_pushes() == pytest.approx((push, push), rel=1e-9)
+    last = stepper.cycle()
+    np.testing.assert_allclose(stepper.to_goals_mm()[0], np.linalg.norm(np.array(last.tcp_a_in_za[:3]) - [300, 500, 100]))
