@@ -38,9 +38,12 @@ Tried and dropped: a faster OVERRIDE_RATE (8 / s: plain cells better, brisk rand
 one broke an acceleration limit); a rise 4 x faster than the fall (brisk paper layout 1.19,
 random plain cells all under 1.3 on seed 1, but the distance change grew past the 5 mm
 tolerance on the paper's layout at 600 / 1000 mm/s and on two random brisk cells, which it kept
-before); the generator's landing offset p dt in the hold-still distance (exact where the last
-step lands: the paper's layout at 4 ms 1.32 -> 1.28 and one random brisk cell 7.9 -> 4.9, but 12
-other cells of seed 1 slower by 0.01-0.44, as the pair then settles longer); and a look-ahead
+before); a TCP ramp of at least 1000 mm/s^2 for slow cells (the pace rate 1000 / the faster
+programmed speed where that is over 2 / s: random plain p50 1.36 -> 1.22 on seed 1, but the
+distance change doubled, past the tolerance on the paper's own cell, 1.06 x); the generator's
+landing offset p dt in the hold-still distance (exact where the last step lands: the paper's
+layout at 4 ms 1.32 -> 1.28 and one random brisk cell 7.9 -> 4.9, but 12 other cells of seed 1
+slower by 0.01-0.44, as the pair then settles longer); and a look-ahead
 that also holds the distance change on course within the tolerance (slower by up to 3.6 x and
 the distance still broken: on those cells the corrector's own lag makes it, not the programmed
 speeds). What bounds the rest: the override ramps (0.5 s to full speed and back, whatever the
