@@ -86,13 +86,13 @@ class Governor:
         """This cycle's pace and the two robots' overrides: the largest bounded change the look-ahead allows."""
         pace, step = stepper.override, stepper.override_step
         previous, caps = stepper.overrides, self.braking_caps(stepper)
-        tried = set()
+        rejected = None
         for candidate, may_rise in ((min(1.0, pace + step), True), (pace, False)):
             own = robot_overrides(previous, candidate, caps, step, may_rise)
-            if own not in tried:
-                tried.add(own)
+            if own != rejected:  # holding may ask for what rising did: no second look
                 if look_ahead_ok(stepper, own):
                     return candidate, own
+                rejected = own
         return max(0.0, pace - step), tuple(max(0.0, min(cap, last - step)) for last, cap in zip(previous, caps))
 
     def braking_caps(self, stepper) -> tuple[float, float]:
@@ -107,10 +107,8 @@ class Governor:
         remaining, speeds = stepper.to_goals_mm(), stepper.speeds
         if self.update_settling(stepper, remaining, speeds):
             return tuple(max(0.0, o - step) for o in stepper.overrides)
-        caps = []
-        for e, speed in zip(remaining, speeds):
-            caps.append(min(1.0, math.sqrt(2.0 * step * e / (speed * dt))) if speed > 0.0 else 1.0)
-        return caps[0], caps[1]
+        return tuple(min(1.0, math.sqrt(2.0 * step * e / (v * dt))) if v > 0.0 else 1.0
+                     for e, v in zip(remaining, speeds))
 
     def update_settling(self, stepper, remaining: tuple, speeds: tuple) -> bool:
         """Does the pair settle: both robots at their goals in all but the corrector's push?
