@@ -31,9 +31,9 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 from benchmarks.run import BRISK, _brisk  # noqa: E402
-from planner.cell import load_cell, parse_cell  # noqa: E402
-from planner.online import OnlineStepper  # noqa: E402
-from planner.pipeline import plan  # noqa: E402
+from coordmotion.planner.cell import load_cell, parse_cell  # noqa: E402
+from coordmotion.planner.online import OnlineStepper  # noqa: E402
+from coordmotion.planner.pipeline import plan  # noqa: E402
 from tests.helpers import BUNDLED_CELLS, fd, random_cell_text  # noqa: E402
 
 #: The governed run stops (not ended) after this many times the offline program's duration.

@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 
 from benchmarks.online_governor_bench import random_plain
-from planner.cell import load_cell, parse_cell
-from planner.governor import OVERRIDE_RATE
-from planner.online import OnlineStepper
-from planner.pipeline import plan
+from coordmotion.planner.cell import load_cell, parse_cell
+from coordmotion.planner.governor import OVERRIDE_RATE
+from coordmotion.planner.online import OnlineStepper
+from coordmotion.planner.pipeline import plan
 from tests.helpers import PAPER_CELL, fd
 
 ROOT = Path(__file__).resolve().parents[2]
