@@ -1,5 +1,7 @@
 """The timing grid: which raw samples TOPP-RA gets as grid points, and the bounds of P', P''
-and P''' over each grid interval.
+and P''' over each grid interval: of the interpolant (:func:`interval_bounds`, which hold
+between the samples) or of the samples' finite differences (:func:`sample_interval_bounds`, the
+reference optimum's model, which the re-timing tries first).
 
 About ``_TOPP_GRIDPOINTS`` raw samples, spread evenly in the program time each piece is
 estimated to take (:func:`path_knots`), so the brisk motion gets the grid and the seconds of
@@ -18,7 +20,7 @@ import math
 import numpy as np
 
 from limits.tolerances import X_CAP_MAX
-from planner.repair.path import BLOCK, blocks, piece_bounds
+from planner.repair.path import BLOCK, blocks, piece_bounds, sample_derivatives
 from planner.repair.reduce import row_min
 
 #: Target grid size, spread in estimated program time: a few ms of program per interval on a
@@ -152,5 +154,30 @@ def interval_bounds(pieces: PieceBounds, pace: np.ndarray, knots: np.ndarray) ->
             parts[key].append(_REDUCE[key].reduceat(arr, starts[i:j] - lo, axis=0))
         i = j
     out = {key: np.concatenate(arrs) for key, arrs in parts.items()}
+    out["pace"] = np.minimum.reduceat(pace, starts)
+    return out
+
+
+def sample_interval_bounds(samples: np.ndarray, grid: np.ndarray, pace: np.ndarray,
+                           knots: np.ndarray) -> dict[str, np.ndarray]:
+    """The keys of :func:`interval_bounds`, from the finite differences of the samples
+    (:func:`planner.repair.path.sample_derivatives`): each grid interval [knots[i], knots[i+1]]
+    takes the min/max of P' and P'' over its samples, both ends included; ddd_abs is 0 (the
+    jerk-free timing does not read it). samples (N, 8) deg at grid (N,) raw s, pace (N-1,)."""
+    starts = knots[:-1]
+    n_int = starts.shape[0]
+    parts: dict[str, list[np.ndarray]] = {key: [] for key in ("d_lo", "d_hi", "dd_lo", "dd_hi")}
+    i = 0
+    while i < n_int:  # blocks of whole intervals, about BLOCK samples each
+        j = max(i + 1, int(np.searchsorted(starts, starts[i] + BLOCK, side="left")))
+        lo, hi = int(starts[i]), int(knots[j]) + 1          # the samples of intervals i..j-1
+        d1, d2 = sample_derivatives(samples, grid, lo, hi)
+        at, ends = starts[i:j] - lo, knots[i + 1:j + 1] - lo
+        for key, arr, op in (("d_lo", d1, np.minimum), ("d_hi", d1, np.maximum),
+                             ("dd_lo", d2, np.minimum), ("dd_hi", d2, np.maximum)):
+            parts[key].append(op(op.reduceat(arr, at, axis=0), arr[ends]))
+        i = j
+    out = {key: np.concatenate(arrs) for key, arrs in parts.items()}
+    out["ddd_abs"] = np.zeros_like(out["d_lo"])
     out["pace"] = np.minimum.reduceat(pace, starts)
     return out

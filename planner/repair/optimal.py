@@ -1,18 +1,30 @@
-"""The reference time-optimal duration of a path: a second route to the optimum the re-timing
-aims at, which the report quotes as the program's ratio to it.
+"""The reference time-optimal duration of a path, which the report quotes as the program's
+ratio to it: the textbook phase-plane optimum on the path's samples (Bobrow; Shin and McKay),
+the same definition the evaluation's independent schedule uses (tests/first_principles.py
+``phase_plane_optimum``, written separately from the spec).
 
-Independent of the TOPP-RA solver (it shares only the path interpolant): the classical
-phase-plane method on every raw sample. At each sample the joint acceleration limits bound
-sddot by lines in x = sdot^2 (q'' = P' sddot + P'' x, both one-sided P'' used at a sample).
-The maximum velocity curve (MVC) is the least of the pace cap, the joint velocity caps and the
-acceleration cap (the largest x where some sddot still fits, found by bisection); then a backward
-pass at maximum deceleration from rest at the end, a forward pass at maximum acceleration from
-rest at the start clipped by it, and the duration is the sum of 2 ds / (sdot_k + sdot_k+1).
+Path derivatives by finite differences on the samples, no interpolant: P' the second-order
+central difference, P'' the second difference of the chords (one value per sample). This is
+what the corners where a robot arrives and the corrector's settling tail cost in the
+reference: a kink of the samples (slopes m_l, m_r) bends the path by (m_r - m_l) / h there, and
+nothing between the samples is assumed. Any curve through the samples bends more at such a
+kink (a cubic Hermite with three-point slopes up to twice as much, the least any C1 curve
+through the samples can do about 1.2 times), so a program that follows the samples exactly at
+a corner it crosses slowly may take a little longer than this figure, and a program whose rows
+skip many samples of the settling tail per period may take less (see docs/cell-format.md,
+"The pace cap of the final program").
 
-Cost: the lines of every sample are formed per block of samples, in a (16, samples) layout;
-a path of up to ``_KEEP_SAMPLES`` samples keeps them for both passes, a longer one forms them
-again for the forward pass instead of holding them whole. The passes step one by one only off
-their caps (:func:`planner.repair.recursion.anchored_recursion`): 15 steps on the paper cell.
+At each sample the joint acceleration limits bound sddot by lines in x = sdot^2
+(q'' = P' sddot + P'' x). The maximum velocity curve (MVC) is the least of the pace cap, the
+joint velocity caps and the acceleration cap (the largest x where some sddot still fits, found
+by bisection); then a backward pass at maximum deceleration from rest at the end, a forward pass
+at maximum acceleration from rest at the start clipped by it, and the duration is the sum of
+2 ds / (sdot_k + sdot_k+1).
+
+Cost: the lines of every sample are formed per block of samples, in a (8, samples) layout; a path of up to ``_KEEP_SAMPLES`` samples keeps
+them for both passes, a longer one forms them again for the forward pass instead of holding
+them whole. The passes step one by one only off their caps
+(:func:`planner.repair.recursion.anchored_recursion`).
 """
 
 from __future__ import annotations
@@ -21,8 +33,8 @@ import math
 
 import numpy as np
 
-from planner.repair.arguments import check_interpolant, check_limit, check_pace, check_path
-from planner.repair.path import CubicPath, blocks, pchip_path
+from planner.repair.arguments import check_limit, check_pace, check_path
+from planner.repair.path import blocks, sample_derivatives
 from planner.repair.recursion import anchored_recursion
 
 #: |P'| (deg per raw s) below which a joint counts as not moving at a sample: its acceleration
@@ -30,24 +42,21 @@ from planner.repair.recursion import anchored_recursion
 _STILL_SLOPE = 1e-12
 #: Bisection steps of the acceleration cap on x: 2^-60 of the velocity cap, below round-off.
 _BISECTIONS = 60
-#: Samples per block of lines: a block's few (16, block) float64 temporaries stay in the cache.
+#: Samples per block of lines: a block's few (8, block) float64 temporaries stay in the cache.
 _LINE_BLOCK = 4096
-#: Samples up to which a path keeps every block of lines for both passes (at most ~26 MB; the
+#: Samples up to which a path keeps every block of lines for both passes (at most ~13 MB; the
 #: paper cell has 23 281).
 _KEEP_SAMPLES = 65536
 #: Samples per block of lines formed for the steps off the caps.
 _STEP_BLOCK = 2048
 
 
-def optimal_duration(path_deg, grid_s, velocity_deg_s, acceleration_deg_s2, *, pace=1.0,
-                     path: CubicPath | None = None) -> float:
-    """Reference time-optimal duration (s) of the raw path under joint velocity, acceleration and
+def optimal_duration(path_deg, grid_s, velocity_deg_s, acceleration_deg_s2, *, pace=1.0) -> float:
+    """Reference time-optimal duration (s) of the path under joint velocity, acceleration and
     pace caps (see the module doc).
 
     path_deg: (N, 8) deg at raw times grid_s: (N,) s; velocity_deg_s (8,) deg/s;
     acceleration_deg_s2 (8,) deg/s^2; pace: cap on ds/dt, a number or one per raw piece (N-1,).
-    path: the interpolant of this path if the caller has it already (the re-timing builds the
-    same one), else it is built here.
     """
     path_arr, grid = check_path(path_deg, grid_s)
     vel = check_limit("velocity_deg_s", velocity_deg_s)
@@ -55,17 +64,15 @@ def optimal_duration(path_deg, grid_s, velocity_deg_s, acceleration_deg_s2, *, p
     pace = check_pace(pace, grid.shape[0] - 1)
     if np.all(path_arr == path_arr[0]):
         return 0.0
-    pp = pchip_path(path_arr, grid) if path is None else check_interpolant(path, path_arr, grid)
-    return reference_duration(pp, acc, vel, pace)
+    return reference_duration(path_arr, grid, acc, vel, pace)
 
 
-def reference_duration(pp: CubicPath, acceleration: np.ndarray, velocity: np.ndarray,
-                       pace: np.ndarray) -> float:
-    """Time-optimal duration (s) of the interpolant pp (N breakpoints, raw s) under joint
+def reference_duration(samples: np.ndarray, grid: np.ndarray, acceleration: np.ndarray,
+                       velocity: np.ndarray, pace: np.ndarray) -> float:
+    """Time-optimal duration (s) of the path samples (N, 8) deg at grid (N,) raw s under joint
     acceleration (8,) deg/s^2, velocity (8,) deg/s and the pace cap (N-1,) raw s per s; inf if
     the path cannot be crossed (a zero speed inside)."""
-    grid = pp.x
-    lines = _SampleLines(pp, acceleration)
+    lines = _SampleLines(samples, grid, acceleration)
     mvc, lo_at_mvc = _max_velocity_curve(lines, velocity, _pace_at_samples(pace))
     two_ds = 2 * np.diff(grid)
     back = _backward(mvc, lo_at_mvc, two_ds, lines)
@@ -84,18 +91,18 @@ def _pace_at_samples(pace: np.ndarray) -> np.ndarray:
 
 class _SampleLines:
     """The sddot bounds of each sample as lines in x, formed for a block of samples on demand:
-    lo = max_j(lo_a + slope x), hi = min_j(up_a + slope x) over the 16 (joint, side of P'') pairs,
-    and still_cap, the cap on x of the joints that do not move there. Arrays are (16, samples),
-    so the reductions over the pairs run along the long axis (a tenth of the cost of (samples, 16)).
+    lo = max_j(lo_a + slope x), hi = min_j(up_a + slope x) over the 8 joints, and still_cap, the
+    cap on x of the joints that do not move there. Arrays are (8, samples), so the reductions
+    over the joints run along the long axis (a tenth of the cost of (samples, 8)).
 
     A path of up to ``_KEEP_SAMPLES`` samples keeps its blocks, formed once for both passes; a
     longer one keeps only the last and forms the others again for the forward pass, rather than
     holding about 400 bytes per sample.
     """
 
-    def __init__(self, pp: CubicPath, acceleration: np.ndarray):
-        self.pp = pp
-        self.n = pp.x.shape[0]
+    def __init__(self, samples: np.ndarray, grid: np.ndarray, acceleration: np.ndarray):
+        self.samples, self.grid = samples, grid
+        self.n = grid.shape[0]
         self.lim = acceleration[:, None]
         self._kept: dict[tuple[int, int], tuple] = {}
         self._keep_all = self.n <= _KEEP_SAMPLES
@@ -106,7 +113,7 @@ class _SampleLines:
         return blocks(self.n, _LINE_BLOCK)
 
     def block(self, lo: int, hi: int):
-        """(up_a, lo_a, slope) (16, hi - lo) each, still_cap (hi - lo,) and P' (8, hi - lo) of
+        """(up_a, lo_a, slope) (8, hi - lo) each, still_cap (hi - lo,) and P' (8, hi - lo) of
         samples lo..hi-1."""
         if (lo, hi) not in self._kept:
             if not self._keep_all:
@@ -115,7 +122,7 @@ class _SampleLines:
         return self._kept[lo, hi]
 
     def row(self, k: int):
-        """(up_a, lo_a, slope) (16,) each of sample k (the steps off the caps), from a kept block."""
+        """(up_a, lo_a, slope) (8,) each of sample k (the steps off the caps), from a kept block."""
         for (lo, hi), lines in [*self._kept.items(), (self._step[:2], self._step[2])]:
             if lo <= k < hi:
                 return lines[0][:, k - lo], lines[1][:, k - lo], lines[2][:, k - lo]
@@ -127,42 +134,21 @@ class _SampleLines:
     def _lines(self, lo: int, hi: int):
         d1, q2 = self._derivatives(lo, hi)
         lim = self.lim
-        moving = np.abs(d1) > _STILL_SLOPE                  # (8, R), the same for both sides
+        moving = np.abs(d1) > _STILL_SLOPE                  # (8, R)
         safe = np.where(moving, d1, 1.0)
         ratio = lim / safe
-        up_8 = np.where(moving, np.where(d1 > 0, ratio, -ratio), np.inf)   # intercept, upper bound
-        lo_8 = np.where(moving, np.where(d1 > 0, -ratio, ratio), -np.inf)
-        moving16 = np.concatenate([moving, moving])
-        slope = np.where(moving16, -q2 / np.concatenate([safe, safe]), 0.0)
+        up_a = np.where(moving, np.where(d1 > 0, ratio, -ratio), np.inf)   # intercept, upper bound
+        lo_a = np.where(moving, np.where(d1 > 0, -ratio, ratio), -np.inf)
+        slope = np.where(moving, -q2 / safe, 0.0)
         with np.errstate(divide="ignore", over="ignore"):
-            still_cap = np.where(moving16, np.inf, np.concatenate([lim, lim]) / np.abs(q2)).min(axis=0)
-        return np.concatenate([up_8, up_8]), np.concatenate([lo_8, lo_8]), slope, still_cap, d1
+            still_cap = np.where(moving, np.inf, lim / np.abs(q2)).min(axis=0)
+        return up_a, lo_a, slope, still_cap, d1
 
     def _derivatives(self, lo: int, hi: int):
-        """P' (8, hi - lo) and P'' from the piece on the right, then on the left (16, hi - lo),
-        of samples lo..hi-1 (the last sample's right side is its left one, the first sample's
-        left side its right one)."""
-        pp, last = self.pp, self.n - 2                      # last piece
-        # P' at a breakpoint is the slope there (the cubic's value at tau = 0 differs at most in
-        # the sign of a zero, which nothing here reads); at the last one, the last piece's end
-        d1 = pp.d[lo:hi].T.copy()
-        if hi == self.n:
-            d1[:, -1] = pp(pp.x[-1:], 1)[0]
-        p_lo, p_hi = max(lo - 1, 0), min(hi, last + 1)      # pieces lo-1 .. hi-1 that exist
-        c3, c2, _, _ = pp.coefficients(p_lo, p_hi)
-        h = (pp.x[p_lo + 1:p_hi + 1] - pp.x[p_lo:p_hi])[:, None]
-        right, left = (2 * c2).T, (6 * c3 * h + 2 * c2).T  # P'' at the start, end of a piece
-        q2 = np.empty((2 * d1.shape[0], hi - lo))
-        a, b = q2[:d1.shape[0]], q2[d1.shape[0]:]
-        n_right = min(hi, last + 1) - lo                     # samples that start a piece
-        a[:, :n_right] = right[:, lo - p_lo:lo - p_lo + n_right]
-        if hi == self.n:
-            a[:, -1] = left[:, -1]
-        first = 1 if lo == 0 else 0                          # samples that end a piece
-        b[:, first:] = left[:, lo + first - 1 - p_lo:hi - 1 - p_lo]
-        if lo == 0:
-            b[:, 0] = right[:, 0]
-        return d1, q2
+        """P' and P'' (8, hi - lo) each of samples lo..hi-1, by finite differences on the samples
+        (:func:`planner.repair.path.sample_derivatives`)."""
+        d1, d2 = sample_derivatives(self.samples, self.grid, lo, hi)
+        return d1.T.copy(), d2.T.copy()
 
 
 def _max_velocity_curve(lines: _SampleLines, velocity: np.ndarray, pace_x: np.ndarray):

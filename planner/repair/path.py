@@ -8,7 +8,9 @@ is all the acceleration check needs: with q(t) = P(s(t)) C1 in t, the second fin
 at any period is a weighted mean of the continuous acceleration, so continuous limits carry over
 to the sampled program.
 
-Also here: the exact min/max of P', P'' and |P'''| on each polynomial piece (:func:`piece_bounds`),
+Also here: the finite-difference derivatives of the samples themselves (:func:`sample_derivatives`),
+the textbook's and the evaluation's model of a path, which the reference optimum uses and the
+re-timing tries first; and the exact min/max of P', P'' and |P'''| on each polynomial piece (:func:`piece_bounds`),
 closed form since the pieces are cubics, for this interpolant and for any piecewise cubic in
 scipy's PPoly layout (the jerk timing's C2 spline).
 
@@ -155,3 +157,37 @@ def piece_bounds(pp, lo: int, hi: int) -> dict[str, np.ndarray]:
         "dd_lo": np.minimum(c2x2, dd1), "dd_hi": np.maximum(c2x2, dd1),
         "ddd_abs": np.abs(c3x6),
     }
+
+
+def sample_derivatives(samples: np.ndarray, grid: np.ndarray, lo: int, hi: int):
+    """P' and P'' (hi - lo, 8) each of samples lo..hi-1 of a path (N, 8) deg at grid (N,) raw s,
+    by finite differences on the samples, no interpolant: P' the second-order central difference
+    (numpy.gradient's on an uneven grid, one-sided at the two ends), P'' the second difference
+    2 (m_right - m_left) / (h_left + h_right) of the chords' slopes m, the first and last sample
+    taking their neighbour's (tests/first_principles.py writes the same from the textbook)."""
+    n = grid.shape[0]
+    first, end = max(lo - 1, 0), min(hi + 1, n)          # samples lo-1 .. hi that exist
+    h = np.diff(grid[first:end])[:, None]
+    m = np.diff(samples[first:end], axis=0) / h          # chords first .. end-2
+    d1 = np.empty((hi - lo, samples.shape[1]))
+    d2 = np.empty_like(d1)
+    inner_lo, inner_hi = max(lo, 1), min(hi, n - 1)      # samples with both neighbours
+    if inner_hi > inner_lo:
+        left = slice(inner_lo - first - 1, inner_hi - first - 1)   # the chord left of each
+        right = slice(inner_lo - first, inner_hi - first)          # and right of each
+        hl, hr, ml, mr = h[left], h[right], m[left], m[right]
+        d1[inner_lo - lo:inner_hi - lo] = (hr * ml + hl * mr) / (hl + hr)
+        d2[inner_lo - lo:inner_hi - lo] = 2.0 * (mr - ml) / (hl + hr)
+    if lo == 0:
+        d1[0] = m[0]
+        d2[0] = _second_difference(samples, grid, 1) if n > 2 else 0.0
+    if hi == n:
+        d1[-1] = m[-1]
+        d2[-1] = _second_difference(samples, grid, n - 2) if n > 2 else 0.0
+    return d1, d2
+
+
+def _second_difference(samples: np.ndarray, grid: np.ndarray, k: int) -> np.ndarray:
+    """The second difference (8,) at inner sample k."""
+    hl, hr = grid[k] - grid[k - 1], grid[k + 1] - grid[k]
+    return 2.0 * ((samples[k + 1] - samples[k]) / hr - (samples[k] - samples[k - 1]) / hl) / (hl + hr)

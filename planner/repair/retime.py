@@ -10,7 +10,24 @@ The steps, each in its module:
 
 * Path interpolant: a local C1 cubic Hermite through every raw sample (:mod:`planner.repair.path`).
 * Grid: about a thousand raw samples, spread in estimated program time and refined at corners
-  and at the ends, with the exact bounds of P' and P'' over each interval (:mod:`planner.repair.grid`).
+  and at the ends (:mod:`planner.repair.grid`).
+* Bounds, first try: the min/max over each grid interval of the samples' own finite
+  differences (P' central, P'' the second difference; :func:`planner.repair.grid.sample_interval_bounds`),
+  the model of the reference optimum. Where the program's rows skip many raw samples per
+  period (the corrector's settling tail, crossed at up to PACE_MAX) that is what the checker's
+  differences see; where they are dense (a corner where a robot arrives, crossed slowly) the
+  interpolant between the samples bends more than the second difference (a cubic Hermite with
+  three-point slopes up to 2x at a one-sample kink), and the sampled program breaks a limit
+  there: the limits of the grid intervals its failing rows span are then scaled by what the
+  worst of them needs and the profile recomputed (``_LOCAL_ROUNDS``). Measured on seeded random
+  brisk cells (the method's note in docs/jerk-timing.md): 1.039 -> 1.014 of the optimum on the
+  worst, where the interpolant's exact bounds everywhere spent the corners' factor on the whole
+  settling tail.
+* Bounds, second route: the exact bounds of the interpolant's P' and P'' over each interval,
+  which hold between the samples, so the continuous limits carry over to any period. Both
+  routes are timed and the shorter verified program is kept: the first loses where a corner
+  crossed slowly is most of the motion (the synthetic corners of the tests: up to 1.11 of the
+  optimum against 1.02), the second where the settling tail is.
 * Solver: TOPP-RA's backward and forward passes with each stage's LP solved exactly
   (:mod:`planner.repair.topp`; toppra's seidel solver returns NaN on the pace cap's range of x).
 * Parametrization: constant sddot per interval (toppra's ``ParametrizeConstAccel`` semantics;
@@ -19,13 +36,13 @@ The steps, each in its module:
   (factor >= 1 lowers velocity and acceleration), rows are P(s(k dt)), the first row is the
   first raw sample and the last row exactly the last one, at rest.
 * Margin: limits are multiplied by ``_LIMIT_MARGIN`` before the solver sees them (round-off
-  and the sampling between grid points); the sampled program is then re-checked by finite
-  differences and, if it still fails, re-timed with a margin ``_RETRY_FACTOR`` tighter, at most
-  ``_RETRIES`` times.
+  and the sampling between grid points); with the fallback bounds the sampled program is
+  re-checked by finite differences and, if it still fails, re-timed with a margin
+  ``_RETRY_FACTOR`` tighter, at most ``_RETRIES`` times.
 
-:func:`optimal_duration` (:mod:`planner.repair.optimal`) is a second route to the same optimum
-(the report quotes the ratio): the classical phase-plane integration on every raw sample of the
-same interpolant, which a caller builds once and gives to both.
+:func:`optimal_duration` (:mod:`planner.repair.optimal`) is the reference the report quotes: the
+textbook phase-plane optimum on the samples' finite differences, the same figure as the
+evaluation's independent schedule.
 """
 
 from __future__ import annotations
@@ -35,12 +52,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from limits.checks import exceeds, finite_differences
+from limits.checks import exceeds, exceeds_share, finite_differences
 from limits.tolerances import STEP_COUNT_SLACK
 from planner.cell import MAX_SAMPLES
 from planner.repair.arguments import (N_JOINTS, check_interpolant, check_limit, check_pace,
                                       check_path, check_positive)
-from planner.repair.grid import PieceBounds, interval_bounds, path_knots
+from planner.repair.grid import PieceBounds, interval_bounds, path_knots, sample_interval_bounds
 from planner.repair.optimal import optimal_duration  # noqa: F401  (the reference route, re-exported)
 from planner.repair.path import CubicPath, blocks, pchip_path
 from planner.repair.topp import topp, velocity_xcap
@@ -52,6 +69,13 @@ _LIMIT_MARGIN = 0.995
 #: Tightening factor and count when the finite-difference re-check of the program still fails.
 _RETRY_FACTOR = 0.98
 _RETRIES = 3
+#: Rounds of local tightening of the first timing, on the samples' differences, before the
+#: timing on the interpolant's bounds (which hold between the samples) is taken instead.
+_LOCAL_ROUNDS = 8
+#: A failing row's intervals are scaled to aim at this share of the limit it breaks, by at
+#: most _LOCAL_LEAST per round (an overshoot of 2x or more).
+_LOCAL_AIM = 0.99
+_LOCAL_LEAST = 0.5
 #: Program rows per block of the finite-difference re-check.
 _PEAK_BLOCK = 8192
 
@@ -167,8 +191,8 @@ def program_from_profile(pp, path, ss, x, dt) -> tuple[np.ndarray, np.ndarray, f
 
 
 def path_interpolant(path_deg, grid_s) -> CubicPath:
-    """The interpolant of a raw path (N, 8) deg on grid_s (N,) s that :func:`retime` and
-    :func:`optimal_duration` both use: a caller timing a path more than once builds it once."""
+    """The interpolant of a raw path (N, 8) deg on grid_s (N,) s that :func:`retime` uses: a
+    caller timing a path more than once builds it once."""
     return pchip_path(*check_path(path_deg, grid_s))
 
 
@@ -193,7 +217,94 @@ def retime(path_deg, grid_s, velocity_deg_s, acceleration_deg_s2, sample_time_s,
     pp = pchip_path(path_arr, grid) if path is None else check_interpolant(path, path_arr, grid)
     pieces = PieceBounds(pp)
     knots = path_knots(pieces, pace, grid, vel, acc)
-    return _timed_on_grid(pp, path_arr, grid[knots], interval_bounds(pieces, pace, knots), vel, acc, dt)
+    ss = grid[knots]
+    first_route = lambda: _timed_on_samples(pp, path_arr, ss, sample_interval_bounds(path_arr, grid, pace, knots),
+                                            vel, acc, dt)
+    exact_bounds = interval_bounds(pieces, pace, knots)
+    exact_least = _profile_duration(ss, exact_bounds, vel, acc)   # before any program's rows exist
+    first = first_route()
+    if first.status == Status.OK and exact_least >= first.duration_s:
+        return first                     # the second route cannot be shorter: not sampled at all
+    first_s = first.duration_s if first.status == Status.OK else math.inf
+    del first                            # one program's rows held at a time (timed again if kept)
+    exact = _timed_on_grid(pp, path_arr, ss, exact_bounds, vel, acc, dt)
+    if exact.status == Status.OK and exact.duration_s < first_s or not math.isfinite(first_s):
+        return exact
+    del exact
+    return first_route()
+
+
+def _profile_duration(ss, bounds, vel, acc) -> float:
+    """Duration (s) of the untightened TOPP-RA profile on bounds: no program timed on them is
+    shorter (tightening lowers every cap, the rounding to whole periods only adds); inf if none."""
+    status, x, _ = topp(ss, bounds, acc * _LIMIT_MARGIN, velocity_xcap(bounds, vel * _LIMIT_MARGIN))
+    return float(const_accel_times(ss, x)[-1]) if status == "ok" else math.inf
+
+
+def _timed_on_samples(pp, path, ss, bounds, vel, acc, dt) -> Retimed:
+    """TOPP-RA on grid ss (G+1,) raw s with the samples' finite-difference bounds (the reference
+    optimum's model), sampled at dt; where the sampled program breaks a limit (its rows are
+    dense enough there to see the interpolant bend more than the second difference: a corner
+    crossed slowly), the limits of the grid intervals its failing rows span are scaled by what
+    the worst of them needs and the profile is recomputed, at most ``_LOCAL_ROUNDS`` times;
+    failed if it still breaks one."""
+    n_int = ss.shape[0] - 1
+    factor = np.ones(n_int)
+    over = ""
+    for attempt in range(_LOCAL_ROUNDS):
+        status, x, msg = topp(ss, bounds, acc * _LIMIT_MARGIN,
+                              velocity_xcap(bounds, np.sqrt(factor)[:, None] * (vel * _LIMIT_MARGIN)),
+                              scale=factor)
+        if status != "ok":
+            return failed(status, msg)
+        try:
+            rows, s, duration = program_from_profile(pp, path, ss, x, dt)
+        except _TooLong as exc:
+            return failed(Status.FAILED, str(exc))
+        times, uses = over_limit_times(rows, dt, vel, acc)
+        if not times.size:
+            note = "" if attempt == 0 else f" after {attempt} local tightening(s)"
+            return Retimed(Status.OK, rows, s, duration,
+                           f"{msg}; {len(ss)} grid points, the samples' differences{note}")
+        over = f"{uses.max():.4g} x a limit"
+        factor = factor * _local_factors(ss, s, times, uses)
+        del rows, s                      # one program's rows held at a time
+    return failed(Status.FAILED, f"sampled program still breaks a limit ({over})")
+
+
+def _local_factors(ss, s, times, uses) -> np.ndarray:
+    """(G,) factors on the limits of the grid intervals ss (G+1,) that the over-limit difference
+    times ``times`` (at each, the largest use ``uses`` > 1) depend on: the rows t-3..t of each
+    (path parameter s (M,) per row), one interval more either side; each interval scaled by what
+    its worst time needs, _LOCAL_AIM / use (acceleration scales about linearly with the factor,
+    velocity with its root), at least _LOCAL_LEAST."""
+    n_int, m = ss.shape[0] - 1, s.shape[0]
+    s_lo = s[np.clip(times - 3, 0, m - 1)]
+    s_hi = s[np.clip(times, 0, m - 1)]
+    i_lo = np.clip(np.searchsorted(ss, s_lo, side="right") - 2, 0, n_int - 1)
+    i_hi = np.clip(np.searchsorted(ss, s_hi, side="left") + 1, i_lo + 1, n_int)
+    factor = np.ones(n_int)
+    for lo, hi, value in zip(i_lo, i_hi, np.maximum(_LOCAL_AIM / uses, _LOCAL_LEAST)):
+        np.minimum(factor[lo:hi], value, out=factor[lo:hi])
+    return factor
+
+
+def over_limit_times(rows: np.ndarray, dt: float, velocity, acceleration):
+    """Difference times (indices t of the checker's differences, which use rows t-3..t; M+3 of
+    them, rest before and after) at which velocity or acceleration is over its limit, and the
+    largest use (value / limit) at each: (times (n,), uses (n,)); blocks as :func:`program_peaks`."""
+    m = rows.shape[0]
+    times, uses = [], []
+    for lo, hi in blocks(m, _PEAK_BLOCK):
+        first = max(lo - 3, 0)
+        end = hi + 3 if hi == m else hi
+        vel, acc, _ = finite_differences(rows[first:hi], dt)
+        use = np.maximum((np.abs(vel[lo - first:end - first]) / velocity).max(axis=1),
+                         (np.abs(acc[lo - first:end - first]) / acceleration).max(axis=1))
+        bad = np.flatnonzero(exceeds_share(use))
+        times.append(bad + lo)
+        uses.append(use[bad])
+    return np.concatenate(times), np.concatenate(uses)
 
 
 def _timed_on_grid(pp, path, ss, bounds, vel, acc, dt) -> Retimed:

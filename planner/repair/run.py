@@ -188,10 +188,9 @@ def _timed(cell: Cell, raw: RawRun, warnings, repairs: list[Repair], joints: np.
     has_jerk = limits.has_jerk
     kind = RepairKind.JERK if has_jerk else RepairKind.RETIME
     raw_duration = raw.trajectory.duration_s
-    # one interpolant for the reference and every re-timing of the path (the jerk timing has its own)
+    # one interpolant for every re-timing of the path (the jerk timing has its own)
     shared = retime_mod.path_interpolant(joints, grid)
-    optimal = retime_mod.optimal_duration(joints, grid, limits.velocity, limits.acceleration, pace=pace,
-                                          path=shared)
+    optimal = retime_mod.optimal_duration(joints, grid, limits.velocity, limits.acceleration, pace=pace)
     last: list[Violation] = []
     failure = ""
     for scale in LIMIT_SCALES:

@@ -57,10 +57,13 @@ def test_corners_near_optimal(dt):
     ref = optimal_duration(path, grid, VEL, ACC)
     # Each vertex is a full stop; rest to rest per leg at 100 deg/s raw pace and 400 deg/s^2
     # on the leading joint: 0.3 + 100/400, 0.4 + 100/400, 0.3606 + 83.2/400 -> 1.768 s. The
-    # sampled corners are rounded over one raw sample, crossed slowly: a few per cent more.
+    # The reference (finite differences on the samples) assumes nothing between the samples; a
+    # program through them bends over the corner's pieces up to twice the second difference, and
+    # crosses each vertex slower than the reference: several per cent more on this path, which is
+    # nothing but three full stops.
     hand = 0.3 + 0.25 + 0.4 + 0.25 + np.hypot(0.3, 0.2) + 100 * 0.3 / np.hypot(0.3, 0.2) / 400
     assert hand * (1 - 1e-3) <= ref <= hand * 1.1
-    tol = 0.03 if dt == 0.001 else 0.05
+    tol = 0.10
     assert ref * (1 - 1e-3) <= res.duration_s <= ref * (1 + tol) + dt
 
 
@@ -195,3 +198,21 @@ def test_path_interpolant_equals_scipys_cubic_hermite_with_the_same_slopes(n):
     np.testing.assert_allclose(ours(s), ref(s), rtol=0, atol=1e-12)
     np.testing.assert_allclose(ours(s, 1), ref(s, 1), rtol=0, atol=1e-11 * scale)
     np.testing.assert_allclose(ours(grid), path, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("seed", [5, 17])
+def test_the_reference_is_the_textbook_optimum_of_the_samples(seed):
+    """The report's optimum is the figure the evaluation's independent schedule gives
+    (tests/first_principles.py, written from the textbook): the same number to round-off on a
+    path with a robot stopping mid-way, a settling tail and a pace cap per raw piece."""
+    from tests.first_principles import phase_plane_optimum
+
+    path, grid = synthetic(seed, duration=4.0, speed=4.0)
+    pace = np.random.default_rng(seed).uniform(1.0, 50.0, grid.size - 1)
+    at_samples = np.minimum(np.r_[pace[:1], pace], np.r_[pace, pace[-1:]])
+    textbook = phase_plane_optimum(path, grid, VEL * 0.2, ACC * 0.2, at_samples)
+    assert math.isfinite(textbook)
+    assert optimal_duration(path, grid, VEL * 0.2, ACC * 0.2, pace=pace) == pytest.approx(textbook, rel=1e-9)
+    timed = retime(path, grid, VEL * 0.2, ACC * 0.2, 0.001, pace=pace)
+    assert_program(timed, path, grid, VEL * 0.2, ACC * 0.2, 0.001, pace=50.0)
+    assert 0.99 * textbook <= timed.duration_s <= 1.10 * textbook + 0.001

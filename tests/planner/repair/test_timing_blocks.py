@@ -128,7 +128,6 @@ def test_retime_in_small_blocks_and_with_the_bounds_formed_again_is_the_same_pro
 def test_a_shared_interpolant_gives_what_a_fresh_one_gives(corner):
     path, grid = corner
     pp = path_interpolant(path, grid)
-    assert optimal_duration(path, grid, VEL, ACC, path=pp) == optimal_duration(path, grid, VEL, ACC)
     a = retime(path, grid, VEL, ACC, 0.001, path=pp)
     b = retime(path, grid, VEL, ACC, 0.001)
     assert np.array_equal(a.joints_deg, b.joints_deg) and a.duration_s == b.duration_s
@@ -140,7 +139,7 @@ def test_an_interpolant_of_another_path_is_refused(corner):
     with pytest.raises(ValueError, match="path: an interpolant of another path"):
         retime(path, grid, VEL, ACC, 0.001, path=other)
     with pytest.raises(ValueError, match="path: an interpolant of another path"):
-        optimal_duration(path, grid, VEL, ACC, path=path_interpolant(path, grid * 2.0))
+        retime(path, grid, VEL, ACC, 0.001, path=path_interpolant(path, grid * 2.0))
 
 
 @pytest.mark.parametrize("m", [1, 2, 3, 4, 8191, 8192, 8193, 8195, 16387])
@@ -183,7 +182,7 @@ def test_the_timing_stages_hold_a_few_arrays_per_sample(long_path, monkeypatch):
     path, grid = long_path
     n = grid.size
     pp = path_interpolant(path, grid)
-    optimal, peak_opt = _peak_bytes(lambda: optimal_duration(path, grid, VEL, ACC, path=pp))
+    optimal, peak_opt = _peak_bytes(lambda: optimal_duration(path, grid, VEL, ACC))
     timed, peak_ret = _peak_bytes(lambda: retime(path, grid, VEL, ACC, 0.001, path=pp))
     assert timed.status == "ok" and math.isfinite(optimal)
     assert timed.duration_s >= optimal * (1 - 1e-9)
