@@ -102,5 +102,5 @@ def _entries(keys: list[Key], per_key: np.ndarray, idle: int, m: int) -> list[di
     if idle:
         counts[(None, None, "none")] = idle
     entries = [{"robot": r, "joint": j, "kind": kind, "share": round(n / m, 4)}
-               for (r, j, kind), n in counts.items()]
+               for (r, j, kind), n in counts.items() if round(n / m, 4) > 0]   # not a share of 0
     return sorted(entries, key=lambda e: (-e["share"], e["kind"], e["robot"] or "", e["joint"] or 0))
