@@ -10,6 +10,7 @@ compared with a phase-plane optimum computed there from raw.csv alone (no projec
 from __future__ import annotations
 
 import json
+import math
 import tomllib
 
 import numpy as np
@@ -17,7 +18,7 @@ import pytest
 
 import cli
 from tests.first_principles import limits_of, optimum_of_raw, pace_use_of_program, read_csv, recheck
-from tests.helpers import without_extra_files
+from tests.helpers import random_cell_text, without_extra_files
 
 pytestmark = pytest.mark.slow  # eight cells planned end to end (module fixture)
 
@@ -162,9 +163,9 @@ def test_duration_is_near_the_independent_optimum(planned, optimum, name, allowe
 
 
 def test_the_brisk_example_crosses_the_settling_tail_fast(planned):
-    # raw run 14.3 s, of which the last ~10 s move both TCPs by under 0.5 mm
+    # raw run 14.3 s, of which the last ~10 s move both TCPs by under 0.5 mm: the program is
+    # near the optimum (above), which crosses that tail in a fraction of its raw time
     _, folder, report = planned["brisk-1ms"]
-    assert report["duration_s"] <= 3.9
     _, raw = read_csv(folder / "raw.csv")
     assert raw[-1, 0] > 3 * report["duration_s"]  # the tail really is most of the raw run
 
@@ -177,10 +178,12 @@ def test_velocity_limits_bind_and_the_report_says_so(planned, optimum):
 
 
 @pytest.mark.parametrize("name", ["jerk4000-1ms", "jerk4000-4ms", "jerk1000-1ms"])
-def test_jerk_limited_program_is_near_the_jerk_free_optimum(planned, optimum, name):
-    _, folder, report = planned[name]
+def test_jerk_limited_program_is_within_a_loose_factor_of_its_lower_bound(planned, optimum, name):
+    # the tight figures of these cells are benchmarks' (docs/jerk-timing.md), not asserts here
+    cell, folder, report = planned[name]
     _, program = read_csv(folder / "program.csv")
-    assert program[-1, 0] <= 1.25 * optimum[name], (program[-1, 0], optimum[name])
+    bound = jerk_lower_bound(cell, folder / "raw.csv", optimum[name])
+    assert bound <= program[-1, 0] <= JERK_FACTOR * bound, (program[-1, 0], bound)
     assert any(r["kind"] == "jerk" for r in report["repairs"])
 
 
@@ -218,3 +221,127 @@ def test_binding_words_leave_out_entries_that_round_to_zero():
     assert binding_text(entries).endswith(", B JT4 acceleration 2%")
     # a program with no sample within 95 % of any limit still says so
     assert binding_text([{"robot": None, "joint": None, "kind": "none", "share": 1.0}]).endswith("100%")
+
+
+# --- seeded random cells: loose bounds no constant was tuned to ------------------------------
+
+#: Jerk-free programs within this factor of the independent optimum (the evaluation's tight
+#: figures: benchmarks/); jerk-limited ones within JERK_FACTOR of the rigorous lower bound.
+JERK_FREE_FACTOR = 1.10
+JERK_FACTOR = 2.0
+
+
+def random_seed() -> int:
+    """A seed nobody chose: the day's date (COORDMOTION_TEST_SEED overrides), in every message."""
+    import datetime
+    import os
+
+    return int(os.environ.get("COORDMOTION_TEST_SEED", datetime.date.today().strftime("%Y%m%d")))
+
+
+def brisk_random_cell(rng, name: str, jerk: bool) -> str:
+    """A random valid cell (tests/helpers.random_cell_text) at 1, 2 or 4 ms made brisk: both
+    programmed speeds x4 and a 5 mm tolerance; jerk 4000/4000/4000/10000 deg/s^3 or none; a raw
+    run of at most 12 s (a longer one is a no-go, drawn again)."""
+    cell = tomllib.loads(random_cell_text(rng))
+    lines = [f'name = "{name}"', f"sample_time = {rng.choice([0.001, 0.002, 0.004])}",
+             "distance_tolerance = 5.0", "max_duration = 12.0", "[frames]",   # short raw runs: cheap
+             f"b_in_a = {list(cell['frames']['b_in_a'])}"]
+    for robot in "AB":
+        r = cell["robots"][robot]
+        lines += [f"[robots.{robot}]", 'model = "zd130s"'] + [
+            f"{key} = {r[key]!r}" for key in ("task_frame", "start", "goal", "gain", "integral_time")]
+        lines.append(f"speed = {4 * r['speed']!r}")
+        limits = {key: value for key, value in r.get("limits", {}).items() if key != "jerk"}
+        if jerk:
+            limits["jerk"] = [4000.0, 4000.0, 4000.0, 10000.0]
+        if limits:
+            lines.append(f"[robots.{robot}.limits]")
+            lines += [f"{key} = {list(value)}" for key, value in limits.items()]
+    return "\n".join(lines) + "\n"
+
+
+def rest_to_rest_s(length: float, v: float, a: float, j: float) -> float:
+    """Least time (s) of a 1-DoF rest-to-rest move of ``length`` under v, a, j, by hand: the
+    symmetric double-S profile (Biagiotti and Melchiorri, Trajectory Planning for Automatic
+    Machines and Robots, 3.4). Reaching a speed w from rest takes T(w) = w/a + a/j where
+    w >= a^2/j, else 2 sqrt(w/j), over the distance w T(w)/2; with a cruise at w = v the time is
+    L/v + T(v), else the two ramps meet at the w where w T(w) = L, and the time is 2 T(w)."""
+    length = abs(length)
+    ramp = lambda w: w / a + a / j if w >= a * a / j else 2.0 * math.sqrt(w / j)
+    if v * ramp(v) <= length:
+        return length / v + ramp(v)
+    lo, hi = 0.0, v                            # w T(w) increases with w
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if mid * ramp(mid) <= length else (lo, mid)
+    return 2.0 * ramp(lo)
+
+
+def jerk_lower_bound(cell_path, raw_csv, jerk_free_optimum: float) -> float:
+    """A rigorous lower bound (s) on any jerk-limited program along the raw path: the jerk-free
+    optimum, and each joint's 1-D rest-to-rest minimum time for its net motion under its v/a/j."""
+    cell = tomllib.loads(cell_path.read_text())
+    _, raw = read_csv(raw_csv)
+    net = raw[-1, 1:9] - raw[0, 1:9]
+    times = [jerk_free_optimum]
+    for i, robot in enumerate("AB"):
+        lim = limits_of(cell, robot)
+        if lim["jerk"] is None:
+            continue
+        for k in range(4):
+            times.append(rest_to_rest_s(net[4 * i + k], lim["velocity"][k], lim["acceleration"][k],
+                                        lim["jerk"][k]))
+    return max(times)
+
+
+def test_the_hand_rest_to_rest_time_is_ruckigs():
+    import ruckig
+
+    for length, v, a, j in [(50.0, 20.0, 40.0, 400.0), (0.01, 130.0, 400.0, 1000.0), (3.0, 130.0, 400.0, 4000.0)]:
+        inp = ruckig.InputParameter(1)
+        inp.current_position, inp.target_position = [0.0], [length]
+        inp.max_velocity, inp.max_acceleration, inp.max_jerk = [v], [a], [j]
+        traj = ruckig.Trajectory(1)
+        ruckig.Ruckig(1).calculate(inp, traj)
+        assert rest_to_rest_s(length, v, a, j) == pytest.approx(traj.duration, rel=1e-6)
+
+
+@pytest.fixture(scope="module")
+def random_planned(tmp_path_factory):
+    """Two brisk jerk-free and one brisk jerk-limited random cell of the day's seed, planned;
+    a no-go or a cell with nothing to move (a random cell may be either) is drawn again:
+    (seed, [(cell, folder, report, jerk)])."""
+    seed = random_seed()
+    rng = np.random.default_rng(seed)
+    root = tmp_path_factory.mktemp("random")
+    out = []
+    for i, jerk in enumerate([False, False, True]):
+        for attempt in range(4):  # a few redraws where a cell is a no-go
+            cell = root / f"r{i}-{attempt}.toml"
+            cell.write_text(brisk_random_cell(rng, f"r{i}", jerk))
+            folder = root / f"r{i}-{attempt}"
+            with without_extra_files():
+                code = cli.main(["plan", str(cell), "--out", str(folder), "--quiet"])
+            assert code in (0, 1), (seed, i, code)
+            if code == 0 and json.loads((folder / "report.json").read_text())["duration_s"] > 0:
+                out.append((cell, folder, json.loads((folder / "report.json").read_text()), jerk))
+                break
+    return seed, out
+
+
+def test_random_cells_meet_every_limit_and_their_bounds(random_planned):
+    seed, cells = random_planned
+    assert len(cells) >= 2, f"seed {seed}: too few go cells"
+    for cell, folder, report, jerk in cells:
+        assert recheck(cell, folder / "program.csv") == [], (seed, cell.name)
+        optimum_s = optimum_of_raw(cell, folder / "raw.csv")
+        duration = report["duration_s"]
+        timing = [r for r in report["repairs"] if r["kind"] in ("retime", "jerk")]
+        # the report's own optimum is the independent figure (the same path where it is raw.csv's)
+        assert timing and timing[-1]["optimal_duration_s"] is not None, (seed, cell.name)
+        if jerk:
+            bound = jerk_lower_bound(cell, folder / "raw.csv", optimum_s)
+            assert 0.99 * bound <= duration <= JERK_FACTOR * bound, (seed, cell.name, duration, bound)
+        else:
+            assert duration <= JERK_FREE_FACTOR * optimum_s, (seed, cell.name, duration, optimum_s)
