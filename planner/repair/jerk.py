@@ -40,7 +40,11 @@ a jerk-limited profile in these steps, on a C2 interpolant (the TOPP-RA solver i
 Pace cap: the contract v1.1 cap per raw piece (``pace``, see planner.repair.pace), as in ``retime``.
 
 What it costs on the brisk Table 2 cells, why it was slow before the cuts at the kinks, what
-remains, and what was tried and not kept: docs/jerk-timing.md.
+remains, and what was tried and not kept: docs/jerk-timing.md. Its constants were tuned on
+those cells; on seeded random brisk jerk cells it measures 1.19 (median) .. 1.36 of the
+jerk-free optimum, and the settling tail after the last stop, timed sample by sample on the
+spline's third derivative, is where most of the excess is (docs/jerk-timing.md, "How the
+settling tail and the arrival corners are treated").
 """
 
 from __future__ import annotations
