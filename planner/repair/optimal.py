@@ -1,7 +1,9 @@
-"""The reference time-optimal duration of a path, which the report quotes as the program's
-ratio to it: the textbook phase-plane optimum on the path's samples (Bobrow; Shin and McKay),
-the same definition the evaluation's independent schedule uses (tests/first_principles.py
-``phase_plane_optimum``, written separately from the spec).
+"""The reference time-optimal duration of a path: the textbook phase-plane optimum on the path's
+samples (Bobrow; Shin and McKay), the definition of tests/first_principles.py
+``phase_plane_optimum``, written separately from the spec. The report quotes the program's ratio
+to it on the program's own path (:func:`own_path_duration`: its moving rows by joint arc
+length, the pace cap at each row), the evaluation's independent figure; :func:`optimal_duration`
+gives it on a path's raw samples.
 
 Path derivatives by finite differences on the samples, no interpolant: P' the second-order
 central difference, P'' the second difference of the chords (one value per sample). This is
@@ -33,6 +35,7 @@ import math
 
 import numpy as np
 
+from limits.tolerances import X_CAP_MAX
 from planner.repair.arguments import check_limit, check_pace, check_path
 from planner.repair.path import blocks, sample_derivatives
 from planner.repair.recursion import anchored_recursion
@@ -47,6 +50,9 @@ _LINE_BLOCK = 4096
 #: Samples up to which a path keeps every block of lines for both passes (at most ~13 MB; the
 #: paper cell has 23 281).
 _KEEP_SAMPLES = 65536
+#: A program row that moves less than this (deg, every joint) from the last kept one is not a
+#: sample of its own path (a path parameter must increase): the evaluation's rule.
+MOVING_DEG = 1e-9
 #: Samples per block of lines formed for the steps off the caps.
 _STEP_BLOCK = 2048
 
@@ -67,13 +73,67 @@ def optimal_duration(path_deg, grid_s, velocity_deg_s, acceleration_deg_s2, *, p
     return reference_duration(path_arr, grid, acc, vel, pace)
 
 
+def own_path_duration(rows_deg: np.ndarray, tcp_paths_mm, caps_mm_s: np.ndarray,
+                      velocity: np.ndarray, acceleration: np.ndarray) -> float:
+    """The optimum (s) of a program's own path, the evaluation's jerk-free reference: its moving
+    rows (:func:`moving_rows`) as the samples, parametrised by joint-space arc length (deg), under
+    joint velocity (8,) deg/s and acceleration (8,) deg/s^2 and the pace cap at each row, robot
+    R's cap (caps_mm_s (M, R), mm/s) over its TCP's |dp/ds| there (the larger of the two chords
+    of tcp_paths_mm [(M, 3), ...] beside the row). 0 for a program of fewer than 3 moving rows."""
+    keep = moving_rows(rows_deg)
+    if keep.size < 3:
+        return 0.0
+    q = rows_deg[keep]
+    s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(q, axis=0), axis=1))]
+    pace_x = np.full(s.shape[0], np.inf)
+    for k, p in enumerate(tcp_paths_mm):
+        chord = np.linalg.norm(np.diff(p[keep], axis=0), axis=1) / np.diff(s)
+        per_s = np.maximum(np.r_[chord[:1], chord], np.r_[chord, chord[-1:]])
+        with np.errstate(divide="ignore"):
+            pace_x = np.minimum(pace_x, np.where(per_s > 0, caps_mm_s[keep, k] / per_s, np.inf) ** 2)
+    return reference_duration(q, s, acceleration, velocity, pace_x=np.minimum(pace_x, X_CAP_MAX))
+
+
+def caps_at_rows(path_s: np.ndarray, grid: np.ndarray, raw_speed_mm_s: np.ndarray,
+                 programmed_mm_s) -> np.ndarray:
+    """Each robot's pace cap (M, R) mm/s at program rows of path parameter path_s (M,) on a path
+    of grid (N,) raw s: max(programmed, its raw speed at the row's nearest raw sample), a
+    sample's speed the larger of the two raw pieces (N-1, R) beside it (the evaluation's rule)."""
+    n = grid.shape[0]
+    piece = np.clip(np.searchsorted(grid, path_s, side="right") - 1, 0, n - 2)
+    nearest = np.where(path_s - grid[piece] <= grid[piece + 1] - path_s, piece, piece + 1)
+    at_sample = np.maximum(raw_speed_mm_s[np.clip(nearest - 1, 0, n - 2)], raw_speed_mm_s[np.minimum(nearest, n - 2)])
+    return np.maximum(np.asarray(programmed_mm_s, dtype=float), at_sample)
+
+
+def moving_rows(rows_deg: np.ndarray, eps_deg: float = MOVING_DEG) -> np.ndarray:
+    """Indices of the rows (M, 8) that move: the first, then each row differing from the last
+    kept one by more than eps_deg in some joint (a path parameter must increase). A row whose
+    step from the row before is over 2 eps is kept whatever was dropped before it (the dropped
+    rows lie within eps of the kept one), so only the rows of smaller steps are walked."""
+    n = rows_deg.shape[0]
+    step = np.r_[np.inf, np.abs(np.diff(rows_deg, axis=0)).max(axis=1)]
+    kept = step > 2 * eps_deg
+    index = np.arange(n)
+    before = np.r_[-1, np.maximum.accumulate(np.where(kept, index, -1))[:-1]]   # last sure row < i
+    last = -1
+    for i in np.flatnonzero(~kept):
+        ref = max(int(before[i]), last)
+        if np.abs(rows_deg[i] - rows_deg[ref]).max() > eps_deg:
+            kept[i] = True
+            last = int(i)
+    return np.flatnonzero(kept)
+
+
 def reference_duration(samples: np.ndarray, grid: np.ndarray, acceleration: np.ndarray,
-                       velocity: np.ndarray, pace: np.ndarray) -> float:
-    """Time-optimal duration (s) of the path samples (N, 8) deg at grid (N,) raw s under joint
-    acceleration (8,) deg/s^2, velocity (8,) deg/s and the pace cap (N-1,) raw s per s; inf if
-    the path cannot be crossed (a zero speed inside)."""
+                       velocity: np.ndarray, pace: np.ndarray | None = None, *,
+                       pace_x: np.ndarray | None = None) -> float:
+    """Time-optimal duration (s) of the path samples (N, 8) deg at grid (N,) under joint
+    acceleration (8,) deg/s^2, velocity (8,) deg/s and the pace cap, per piece ``pace`` (N-1,)
+    (parameter per s) or as a cap on x = sdot^2 at each sample ``pace_x`` (N,); inf if the path
+    cannot be crossed (a zero speed inside)."""
     lines = _SampleLines(samples, grid, acceleration)
-    mvc, lo_at_mvc = _max_velocity_curve(lines, velocity, _pace_at_samples(pace))
+    mvc, lo_at_mvc = _max_velocity_curve(lines, velocity, _pace_at_samples(pace) if pace_x is None else pace_x)
     two_ds = 2 * np.diff(grid)
     back = _backward(mvc, lo_at_mvc, two_ds, lines)
     fwd = _forward(back, two_ds, lines)

@@ -190,7 +190,6 @@ def _timed(cell: Cell, raw: RawRun, warnings, repairs: list[Repair], joints: np.
     raw_duration = raw.trajectory.duration_s
     # one interpolant for every re-timing of the path (the jerk timing has its own)
     shared = retime_mod.path_interpolant(joints, grid)
-    optimal = retime_mod.optimal_duration(joints, grid, limits.velocity, limits.acceleration, pace=pace)
     last: list[Violation] = []
     failure = ""
     for scale in LIMIT_SCALES:
@@ -217,6 +216,7 @@ def _timed(cell: Cell, raw: RawRun, warnings, repairs: list[Repair], joints: np.
         if progress is not None and last:
             progress(f"{cell.name}: the sampled program breaks {len(last)} limit(s) at scale {scale:g}; tightening")
         if not last:
+            optimal = _own_path_optimum(cell, program, timed.path_s, grid, speeds, limits)
             cost = TimingCost(
                 duration_before_s=round(raw_duration, 9),
                 duration_after_s=round(program.duration_s, 9),
@@ -238,6 +238,17 @@ def _timed(cell: Cell, raw: RawRun, warnings, repairs: list[Repair], joints: np.
                f"{dt:g} s period ({failure or 'tightened down to ' + str(LIMIT_SCALES[-1])}); "
                f"the raw motion breaks these:"] + reasons_for(cell, raw, final, program if last else raw.trajectory)
     return Plan(cell, raw, None, final, repairs, warnings, reasons)
+
+
+def _own_path_optimum(cell: Cell, program, path_s: np.ndarray, grid: np.ndarray, speeds: np.ndarray,
+                      limits: PairLimits) -> float:
+    """The report's reference (docs/cell-format.md 1.1.2): the jerk-free optimum of the program's
+    own path under the pace cap at each of its rows, the evaluation's independent figure."""
+    from planner.repair.optimal import caps_at_rows, own_path_duration
+
+    caps = caps_at_rows(path_s, grid, speeds, [cell.robots[n].speed for n in "AB"])
+    return own_path_duration(program.joints, [program.tcp[:, 0:3], program.tcp[:, 4:7]], caps,
+                             limits.velocity, limits.acceleration)
 
 
 def _timing_reason(raw_violations: list[Violation]) -> str:

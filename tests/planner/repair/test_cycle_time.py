@@ -20,7 +20,7 @@ import cli
 from tests.first_principles import limits_of, optimum_of_raw, pace_use_of_program, read_csv, recheck
 from tests.helpers import random_cell_text, without_extra_files
 
-pytestmark = pytest.mark.slow  # eight cells planned end to end (module fixture)
+pytestmark = pytest.mark.slow  # seven cells and three random ones planned end to end (module fixtures)
 
 TABLE2_BRISK = """
 name = "{name}"
@@ -51,7 +51,6 @@ integral_time = 0.2
 """
 
 SLOW_JOINTS = "velocity = [12.0, 12.0, 130.0, 40.0]\n"
-JERK_1000 = "jerk = [1000.0, 1000.0, 1000.0, 1000.0]\n"
 JERK_4000 = "jerk = [4000.0, 4000.0, 4000.0, 10000.0]\n"
 
 
@@ -69,7 +68,8 @@ CELLS = {
     "velocity-4ms": (0.004, 5.0, *both(SLOW_JOINTS)),
     "jerk4000-1ms": (0.001, 5.0, *both(JERK_4000)),
     "jerk4000-4ms": (0.004, 5.0, *both(JERK_4000)),
-    "jerk1000-1ms": (0.001, 5.0, *both(JERK_1000)),
+    # (jerk 1000 deg/s^3 at 1 ms, a tuning cell of docs/jerk-timing.md, is a benchmark's now:
+    # the random cells below carry a jerk-limited one)
     # 1 um on the object: the rigid-length repair holds it at the samples, and the timed
     # program must keep it between them too (FK of the written joints), at 4 ms where the path
     # is also made dense (2 mm raw steps)
@@ -177,7 +177,7 @@ def test_velocity_limits_bind_and_the_report_says_so(planned, optimum):
     assert ("velocity", "A") in kinds or ("velocity", "B") in kinds, report["final"]["binding"]
 
 
-@pytest.mark.parametrize("name", ["jerk4000-1ms", "jerk4000-4ms", "jerk1000-1ms"])
+@pytest.mark.parametrize("name", ["jerk4000-1ms", "jerk4000-4ms"])
 def test_jerk_limited_program_is_within_a_loose_factor_of_its_lower_bound(planned, optimum, name):
     # the tight figures of these cells are benchmarks' (docs/jerk-timing.md), not asserts here
     cell, folder, report = planned[name]

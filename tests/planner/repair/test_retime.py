@@ -216,3 +216,33 @@ def test_the_reference_is_the_textbook_optimum_of_the_samples(seed):
     timed = retime(path, grid, VEL * 0.2, ACC * 0.2, 0.001, pace=pace)
     assert_program(timed, path, grid, VEL * 0.2, ACC * 0.2, 0.001, pace=50.0)
     assert 0.99 * textbook <= timed.duration_s <= 1.10 * textbook + 0.001
+
+
+def test_the_report_optimum_of_a_programs_own_path_is_the_textbook_one_on_its_rows():
+    """own_path_duration (the report's reference) against the textbook phase-plane written out
+    here on the same rows: moving rows by the plain loop, joint arc length, the pace cap at each
+    row cap / |dp/ds| (the larger of the chords beside it); the same number to round-off."""
+    from planner.repair.optimal import moving_rows, own_path_duration
+    from tests.first_principles import phase_plane_optimum
+
+    path, grid = synthetic(9, duration=3.0, speed=4.0)
+    timed = retime(path, grid, VEL * 0.2, ACC * 0.2, 0.002, pace=20.0)
+    rows = timed.joints_deg
+    keep = [0]
+    for i in range(1, rows.shape[0]):
+        if np.abs(rows[i] - rows[keep[-1]]).max() > 1e-9:
+            keep.append(i)
+    assert np.array_equal(moving_rows(rows), keep)
+    tcps = [rows[:, 0:3] * 10.0, rows[:, 4:7] * 7.0]           # any two point paths along the rows
+    caps = np.column_stack([np.full(rows.shape[0], 50.0), np.linspace(30.0, 90.0, rows.shape[0])])
+    q = rows[keep]
+    s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(q, axis=0), axis=1))]
+    pace = np.full(s.size, np.inf)
+    for k, p in enumerate(tcps):
+        chord = np.linalg.norm(np.diff(p[keep], axis=0), axis=1) / np.diff(s)
+        per_s = np.maximum(np.r_[chord[:1], chord], np.r_[chord, chord[-1:]])
+        with np.errstate(divide="ignore"):
+            pace = np.minimum(pace, np.where(per_s > 0, caps[keep, k] / per_s, np.inf))
+    textbook = phase_plane_optimum(q, s, VEL * 0.2, ACC * 0.2, pace)
+    assert math.isfinite(textbook)
+    assert own_path_duration(rows, tcps, caps, VEL * 0.2, ACC * 0.2) == pytest.approx(textbook, rel=1e-9)
