@@ -35,10 +35,10 @@ import math
 
 import numpy as np
 
-from limits.tolerances import X_CAP_MAX
-from planner.repair.arguments import check_limit, check_pace, check_path
-from planner.repair.path import blocks, sample_derivatives
-from planner.repair.recursion import anchored_recursion
+from coordmotion.limits.tolerances import X_CAP_MAX
+from coordmotion.planner.repair.arguments import check_limit, check_pace, check_path
+from coordmotion.planner.repair.path import blocks, sample_derivatives
+from coordmotion.planner.repair.recursion import anchored_recursion
 
 #: |P'| (deg per raw s) below which a joint counts as not moving at a sample: its acceleration
 #: limit then bounds x directly (|P'' x| <= a) instead of a line in sddot.
