@@ -64,6 +64,9 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
+    from planner.sweep.one_thread import pin
+
+    pin()  # one BLAS thread in every command: the same floats on every engine and machine
     from planner.cell import CellError
     from planner.export import OutputFolderError
 
@@ -225,9 +228,11 @@ def _sweep_parser(sub, common) -> None:
     s = sub.add_parser("sweep", parents=[common], help="check every point of a grid over a cell's keys; write results, map, best cell to DIR")
     s.add_argument("sweep", metavar="SWEEP.toml")
     s.add_argument("--out", required=True, metavar="DIR", help="new or empty folder, or this sweep's folder to resume")
-    s.add_argument("--workers", type=int, metavar="N", help="worker processes (default: all cores; 0: in this process)")
+    s.add_argument("--workers", metavar="N", help="worker processes, 0..64 (default: all cores up to 64; 0: in this process)")
     s.add_argument("--scheduler", metavar="ADDRESS", help="run on a Dask cluster at ADDRESS; 'local' starts a LocalCluster")
     s.add_argument("--point-timeout", type=float, metavar="S", help="stop a point after S seconds (an error row)")
+    s.add_argument("--connect-timeout", type=float, default=10.0, metavar="S",
+                   help="seconds the --scheduler ADDRESS may take to answer (default 10)")
     s.add_argument("--plot", metavar="X,Y", help="the two axis keys map.png shows (more than two axes)")
     s.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
@@ -235,10 +240,13 @@ def _sweep_parser(sub, common) -> None:
 def _sweep(args) -> int:
     """Exit 0 when some point is go, 1 when none is (no layout works), 2 for bad input."""
     from planner.sweep import run_sweep
+    from planner.sweep.batch import parse_workers
 
+    workers = None if args.workers is None else parse_workers(args.workers, least=0)
     try:
-        outcome = run_sweep(args.sweep, args.out, workers=args.workers, scheduler=args.scheduler,
-                            point_timeout=args.point_timeout, plot=args.plot, progress=not args.quiet)
+        outcome = run_sweep(args.sweep, args.out, workers=workers, scheduler=args.scheduler,
+                            point_timeout=args.point_timeout, plot=args.plot, progress=not args.quiet,
+                            connect_timeout=args.connect_timeout)
     except KeyboardInterrupt:
         print(f"interrupted; the points done are kept in {args.out}: rerun the same command to go on",
               file=sys.stderr)

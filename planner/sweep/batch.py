@@ -22,6 +22,7 @@ from typing import Callable
 from planner import pipeline  # pipeline.plan looked up at each call: a test may replace it
 from planner.cell import CellError, load_cell, shown_path
 from planner.report import CheckedCell
+from planner.sweep.one_thread import pin
 
 #: The JUnit error type (CheckedCell.error_type) of a cell whose worker process died.
 WORKER_DIED = "worker died"
@@ -30,16 +31,28 @@ WORKER_DIED = "worker died"
 MOST_WORKERS = 64
 
 
-def parse_workers(text: str) -> int:
-    """``--workers N`` as a whole number 1..MOST_WORKERS, else a CellError naming the option."""
+def parse_workers(text: str, least: int = 1) -> int:
+    """``--workers N`` as a whole number least..MOST_WORKERS, else a CellError naming the option
+    (``check``: 1 and up; ``sweep``: 0, in this process, and up)."""
     try:
         n = int(text.strip())
     except ValueError:
         n = None
-    if n is None or not 1 <= n <= MOST_WORKERS:
-        raise CellError(f"--workers: expected a whole number of worker processes from 1 to {MOST_WORKERS}, "
-                        f"got {text!r}")
+    if n is None or not least <= n <= MOST_WORKERS:
+        raise CellError(f"--workers: expected a whole number {_workers_range(least)}, got {text!r}")
     return n
+
+
+def check_workers(n: int, least: int = 1) -> int:
+    """A number of workers given as a number (run_sweep's ``workers``): the same rule."""
+    if isinstance(n, bool) or not isinstance(n, int) or not least <= n <= MOST_WORKERS:
+        raise CellError(f"--workers: expected a whole number {_workers_range(least)}, got {n!r}")
+    return n
+
+
+def _workers_range(least: int) -> str:
+    zero = " (0: in this process)" if least == 0 else ""
+    return f"of worker processes from {least}{zero} to {MOST_WORKERS}"
 
 
 class RemoteTraceback(Exception):
@@ -73,6 +86,7 @@ class CellTask:
     progress: bool  # the planner's progress lines on the worker's stderr
 
     def run(self) -> CellDone:
+        pin()  # the worker's BLAS threads as in-process: one (planner.sweep.one_thread)
         started = time.perf_counter()
         try:
             p = pipeline.plan(self.cell, repair=self.repair, progress=_stderr_line if self.progress else None)
@@ -143,6 +157,7 @@ def check_batch(paths: list[str], *, repair: bool, workers: int, progress: Calla
 
 def _in_process(path: str, repair: bool, progress, clock) -> CheckedCell:
     """One cell read, validated and planned here, timed as one span of ``clock``."""
+    pin()  # one BLAS thread, as in the pool: the same floats (planner.sweep.one_thread)
     started = clock()
     try:
         cell = load_cell(path)

@@ -13,8 +13,11 @@ The local pool runs any :class:`Task` (:func:`run_tasks`): a sweep's points here
 
 from __future__ import annotations
 
+import math
 import multiprocessing
 import os
+import socket
+import struct
 import time
 from collections import deque
 from dataclasses import dataclass
@@ -64,11 +67,14 @@ class PointTask:
 
 
 def default_workers() -> int:
-    """All cores this process may use."""
+    """All cores this process may use, at most MOST_WORKERS (the cap of ``--workers``)."""
+    from planner.sweep.batch import MOST_WORKERS
+
     try:
-        return len(os.sched_getaffinity(0))
+        cores = len(os.sched_getaffinity(0))
     except AttributeError:  # not on Linux
-        return os.cpu_count() or 1
+        cores = os.cpu_count() or 1
+    return max(1, min(cores, MOST_WORKERS))
 
 
 def timeout_message(seconds: float) -> str:
@@ -240,8 +246,111 @@ def _collect(w: _Worker, ready: set, timeout: float | None):
     return task.died(code)
 
 
+#: Seconds ``--scheduler ADDRESS`` may take to answer by default (``--connect-timeout``).
+CONNECT_TIMEOUT_S = 10.0
+#: The longest ``--connect-timeout`` accepted: an hour; more is a typo, not a slow network.
+MOST_CONNECT_TIMEOUT_S = 3600.0
+DASK_DEFAULT_PORT = 8786
+#: Largest first message a Dask server sends on a new connection (its handshake: a few dozen
+#: bytes of msgpack); a larger length is not a Dask handshake.
+_MOST_HANDSHAKE_BYTES = 64 * 1024
+
+
+def check_connect_timeout(seconds: float) -> float:
+    """``--connect-timeout S`` as a number of seconds, else a CellError naming the option."""
+    if not (isinstance(seconds, (int, float)) and math.isfinite(seconds) and 0 < seconds <= MOST_CONNECT_TIMEOUT_S):
+        from planner.cell import CellError
+
+        raise CellError(f"--connect-timeout: expected seconds above 0 and at most {MOST_CONNECT_TIMEOUT_S:g}, "
+                        f"got {seconds!r}")
+    return float(seconds)
+
+
+def check_engine(scheduler: str | None, connect_timeout: float = CONNECT_TIMEOUT_S) -> None:
+    """Raise CellError naming ``--scheduler`` and the address when the engine cannot run: Dask
+    not installed, or an address where no Dask scheduler answers within ``connect_timeout`` s
+    (nothing listens, a server that says nothing, a server of another kind). Called before the
+    output folder is made; the local pool and ``"local"`` need no check here.
+
+    A Dask scheduler sends its handshake first, unasked, on every new connection (8 bytes of
+    message length, the frame count and lengths, then msgpack): the probe reads that much and
+    no more, so a silent or foreign server ends in the time given, not in Dask's own retries.
+    """
+    from planner.cell import CellError
+
+    if scheduler is None:
+        return
+    try:
+        import distributed  # noqa: F401
+    except ImportError:
+        raise CellError("--scheduler: needs Dask distributed; install it with "
+                        "pip install coordmotion[cluster]") from None
+    if scheduler == "local":
+        return
+    connect_timeout = check_connect_timeout(connect_timeout)
+    from distributed.comm import parse_address
+    from distributed.comm.addressing import parse_host_port
+
+    try:
+        scheme, where = parse_address(scheduler)
+        host, port = parse_host_port(where, default_port=DASK_DEFAULT_PORT)
+    except (ValueError, TypeError) as exc:
+        raise CellError(f"--scheduler: {scheduler!r} is not an address; expected tcp://HOST:PORT, "
+                        f"HOST:PORT or local ({exc})") from None
+    if scheme not in ("tcp", "tls"):
+        return  # another transport (ucx, inproc): Dask's own connect, with --connect-timeout
+    problem = _probe(host, port, connect_timeout, handshake=scheme == "tcp")
+    if problem:
+        raise CellError(f"--scheduler: no Dask scheduler at {scheduler!r}: {problem}")
+
+
+def _probe(host: str, port: int, timeout: float, handshake: bool) -> str:
+    """Why no Dask scheduler answers at host:port within ``timeout`` s, or "" when one does."""
+    deadline = time.monotonic() + timeout
+    try:
+        sock = socket.create_connection((host, port), timeout=timeout)
+    except socket.timeout:
+        return f"no answer to a connection within --connect-timeout {timeout:g} s"
+    except OSError as exc:
+        return f"cannot connect ({exc.strerror or exc})"
+    with sock:
+        if not handshake:
+            return ""
+        try:
+            head = _read_exactly(sock, 8, deadline)
+            if head is None:
+                return "the server closed the connection without a word: it is not a Dask scheduler"
+            (length,) = struct.unpack("<Q", head)
+            if not 8 <= length <= _MOST_HANDSHAKE_BYTES:
+                return f"it answered, but not as a Dask scheduler does (it sent {head[:8]!r})"
+            body = _read_exactly(sock, length, deadline)
+        except socket.timeout:
+            return (f"it accepted the connection but sent no Dask handshake within --connect-timeout "
+                    f"{timeout:g} s: it is not a Dask scheduler, or it is too busy to answer")
+        except OSError as exc:
+            return f"the connection failed ({exc.strerror or exc})"
+    if body is None or b"pickle-protocol" not in body:
+        return "it answered, but not as a Dask scheduler does (no Dask handshake)"
+    return ""
+
+
+def _read_exactly(sock: socket.socket, n: int, deadline: float) -> bytes | None:
+    """``n`` bytes from ``sock`` before ``deadline`` (socket.timeout after it), None at EOF."""
+    data = b""
+    while len(data) < n:
+        left = deadline - time.monotonic()
+        if left <= 0:
+            raise socket.timeout
+        sock.settimeout(left)
+        chunk = sock.recv(n - len(data))
+        if not chunk:
+            return None
+        data += chunk
+    return data
+
+
 def run_dask(points: Iterable[Point], on_result: OnResult, scheduler: str, workers: int,
-             point_timeout: float | None = None) -> None:
+             point_timeout: float | None = None, connect_timeout: float = CONNECT_TIMEOUT_S) -> None:
     """The same points on a Dask distributed cluster: an existing scheduler at ``scheduler``
     (``tcp://host:8786``), or ``"local"`` for a LocalCluster of ``workers`` processes here.
 
@@ -271,7 +380,7 @@ def run_dask(points: Iterable[Point], on_result: OnResult, scheduler: str, worke
             client = Client(cluster)
         else:
             try:
-                client = Client(scheduler, timeout=30)
+                client = Client(scheduler, timeout=connect_timeout)
             except (OSError, TimeoutError, ValueError) as exc:
                 from planner.cell import CellError
 

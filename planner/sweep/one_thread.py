@@ -1,15 +1,73 @@
-"""Imported first by the pool's forkserver, before numpy: one BLAS / OpenMP thread per worker.
+"""One BLAS / OpenMP thread wherever a cell is planned: the same floats on every engine.
 
-A sweep's parallelism is its worker processes. Left to itself, each worker's BLAS starts a
-thread per core, for matrices far too small to gain from them: N workers then run N x cores
-threads. Dask workers get one thread from Dask's own defaults (distributed.nanny.pre-spawn-
-environ); this does the same for the local pool. Measured on this shared 2-core machine: a
-first run showed 0.50 s a point with one thread against 0.75-1.0 s with the default, interleaved
-runs later were within the noise of the other jobs (0.62-0.68 against 0.64-0.77 s). Kept for
-the reason above, not for a proven gain. A value the user set is kept.
+Why: a matrix product with a long inner dimension (the re-plan's Gram matrices, N samples deep)
+is summed in a different order when OpenBLAS splits it over threads, so its last bits depend
+on the thread count. Measured on the bundled 63-point sweep: run in this process with the
+machine's default of 2 threads, 3 points' max_distance_error_mm differ from the pool's (which
+had one thread) in the 6th digit, e.g. 1.567605067975819e-08 against 1.5676391740271356e-08;
+with one thread here too all 63 rows are byte-identical. The thread count must therefore not
+depend on the engine, the machine's cores or the user's environment: it is 1 everywhere.
+
+A sweep's parallelism is its worker processes, and the matrices of one cell are far too small
+to gain from BLAS threads (on this shared 2-core machine a first run showed 0.50 s a point with
+one thread against 0.75-1.0 s with the default; later interleaved runs were within the noise of
+the other jobs). A user's OMP_NUM_THREADS / OPENBLAS_NUM_THREADS is overridden
+for the same reason: a result that depended on it would not be reproducible.
+
+:func:`pin` sets the variables for libraries not loaded yet (casadi loads its own OpenBLAS at
+the repair stage) and, through ctypes, sets the count of every OpenBLAS already loaded (numpy's
+and scipy's copies are loaded before any planner code runs). This module is imported first by
+the pool's forkserver, before numpy, and pins at import.
 """
 
+from __future__ import annotations
+
+import ctypes
 import os
 
-for _name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_name, "1")
+THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+#: The thread-count setters the OpenBLAS builds in use export (numpy's 64-bit-integer copy,
+#: scipy's, casadi's and a system OpenBLAS): the first one a library has is called.
+_SETTERS = ("scipy_openblas_set_num_threads64_", "scipy_openblas_set_num_threads",
+            "openblas_set_num_threads64_", "openblas_set_num_threads")
+_pinned: set[str] = set()  # the libraries already set, by path
+
+
+def pin() -> None:
+    """One thread for every BLAS of this process, loaded now or later (see the module doc)."""
+    for name in THREAD_VARIABLES:
+        os.environ[name] = "1"
+    for path in _loaded_openblas():
+        if path in _pinned:
+            continue
+        _pinned.add(path)
+        try:
+            lib = ctypes.CDLL(path)
+        except OSError:
+            continue
+        for setter in _SETTERS:
+            fn = getattr(lib, setter, None)
+            if fn is not None:
+                fn.argtypes = [ctypes.c_int]
+                fn.restype = None
+                fn(1)
+                break
+
+
+def _loaded_openblas() -> list[str]:
+    """Paths of the OpenBLAS libraries mapped into this process (Linux: /proc/self/maps);
+    elsewhere none, and only the variables hold (set before numpy loads, in the workers)."""
+    try:
+        with open("/proc/self/maps", "rb") as f:
+            maps = f.read().decode("utf-8", "replace")
+    except OSError:
+        return []
+    found = []
+    for line in maps.splitlines():
+        path = line.split(maxsplit=5)[-1] if line.count(" ") >= 5 else ""
+        if "openblas" in os.path.basename(path).lower() and ".so" in path and path not in found:
+            found.append(path)
+    return found
+
+
+pin()

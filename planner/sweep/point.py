@@ -9,7 +9,8 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 
-from planner.cell import CellError, parse_cell
+from planner.cell import CellError, check_work, parse_cell
+from planner.sweep.one_thread import pin
 
 VERDICTS = ("go", "no-go", "error")
 #: What a no-go point's root cause is, for the map: the arm cannot get there (reach), a joint
@@ -45,9 +46,14 @@ def error_result(index: int, message: str) -> PointResult:
 
 
 def run_point(index: int, cell_data: dict, cell_path: str, default_name: str) -> PointResult:
-    """Check the point's cell with repair (planner.pipeline.plan) and return its row."""
+    """Check the point's cell with repair (planner.pipeline.plan) and return its row.
+
+    In whatever process: one BLAS thread (:mod:`planner.sweep.one_thread`), so every engine
+    gives the same floats; the cell's work bounded as a cell file's is (check_work)."""
+    pin()
     try:
         cell = parse_cell(cell_data, cell_path, default_name)
+        check_work(cell)
     except CellError as exc:
         return error_result(index, str(exc))
     from planner.pipeline import plan

@@ -8,7 +8,8 @@ from pathlib import Path
 
 from planner.cell import CellError, parse_cell
 from planner.sweep import results as files
-from planner.sweep.engines import default_workers, run_dask, run_pool, run_serial
+from planner.sweep.batch import check_workers
+from planner.sweep.engines import CONNECT_TIMEOUT_S, check_engine, default_workers, run_dask, run_pool, run_serial
 from planner.sweep.grid import point_data, points
 from planner.sweep.plot import write_map
 from planner.sweep.point import REASON_CLASSES, PointResult
@@ -29,22 +30,25 @@ class SweepOutcome:
 
 def run_sweep(sweep_path: str | Path, out: str | Path, *, workers: int | None = None,
               scheduler: str | None = None, point_timeout: float | None = None,
-              plot: str | None = None, progress: bool = True, stream=None) -> SweepOutcome:
+              plot: str | None = None, progress: bool = True, stream=None,
+              connect_timeout: float = CONNECT_TIMEOUT_S) -> SweepOutcome:
     """Check every point of the sweep file with repair and write DIR's files (see docs/sweep.md).
 
     ``workers``: processes (None: all cores; 0: in this process, one after another).
     ``scheduler``: a Dask scheduler address, or "local" for a LocalCluster of ``workers``.
     ``point_timeout``: s a point may take before it is stopped and made an "error" row.
     ``plot``: "X,Y", the two axis keys map.png shows when the sweep has more than two axes.
+    ``connect_timeout``: s the scheduler at ``scheduler`` may take to answer.
     """
     sweep = load_sweep(sweep_path)
     plot_axes = plot_axes_of(sweep, plot)
-    if workers is not None and workers < 0:
-        raise CellError(f"--workers: expected 0 (in this process) or more worker processes, got {workers}")
+    if workers is not None:
+        check_workers(workers, least=0)
     if point_timeout is not None and not (point_timeout > 0 and math.isfinite(point_timeout)):
         raise CellError(f"--point-timeout: expected a positive number of seconds, got {point_timeout:g}")
     if point_timeout is not None and workers == 0 and scheduler is None:
         raise CellError("--point-timeout: needs worker processes to stop a point; expected --workers 1 or more")
+    check_engine(scheduler, connect_timeout)  # before the folder: a bad engine leaves nothing behind
     out = Path(out)
     done = files.open_folder(out, sweep)
     grid = points(sweep)
@@ -60,7 +64,7 @@ def run_sweep(sweep_path: str | Path, out: str | Path, *, workers: int | None = 
     n = default_workers() if workers is None else workers
     try:
         if scheduler is not None:
-            run_dask(todo, on_result, scheduler, max(1, n), point_timeout)
+            run_dask(todo, on_result, scheduler, max(1, n), point_timeout, connect_timeout)
         elif n == 0:
             run_serial(todo, on_result)
         else:

@@ -19,7 +19,8 @@ from pathlib import Path
 import numpy as np
 
 # The cell reader's own wording for numbers, values and close matches: one home for each rule.
-from planner.cell import Cell, CellError, _describe, _Reader, _suggest, parse_cell, unreadable
+from planner.cell import (MAX_CELL_BYTES, Cell, CellError, _describe, _Reader, _suggest, open_bounded, parse_cell,
+                          shown_path, unreadable)
 
 #: Most points a sweep may have: at about a second per point this is a day on a 2-core machine
 #: and an hour on a 50-core cluster; a larger grid is far more likely a typo (steps = 10000).
@@ -81,6 +82,8 @@ def load_sweep(path: str | Path) -> Sweep:
     if not isinstance(raw_axes, list) or not raw_axes or not all(isinstance(a, dict) for a in raw_axes):
         raise CellError(f"{shown}: axis: expected one or more [[axis]] tables, got {_shown_value(raw_axes)}")
     axes = tuple(_axis(shown, i, raw, base, cell_data, str(cell_path)) for i, raw in enumerate(raw_axes))
+    for i, (raw, axis) in enumerate(zip(raw_axes, axes)):
+        _check_range(shown, i, raw, axis, base, cell_data, str(cell_path))
     seen: dict[tuple, int] = {}
     for i, axis in enumerate(axes):
         if axis.path in seen:
@@ -95,18 +98,24 @@ def load_sweep(path: str | Path) -> Sweep:
 
 
 def _read_toml(path: Path, what: str) -> tuple[bytes, dict]:
-    shown = str(path)
+    """The file's bytes and its TOML, read as a cell is read: a regular file of at most
+    MAX_CELL_BYTES (a device, a FIFO, a folder or a larger file refused before any read)."""
+    shown = shown_path(path)
     try:
-        raw = path.read_bytes()
+        raw = open_bounded(path, MAX_CELL_BYTES, what)
         text = raw.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         raise CellError(f"{shown}: not UTF-8 text ({exc.reason} at byte {exc.start}); expected {what}") from None
+    except ValueError as exc:  # a special file or too large: the message names the file
+        raise CellError(str(exc)) from None
     except OSError as exc:
         raise CellError(unreadable(exc, shown, what)) from None
     try:
         return raw, tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise CellError(f"{shown}: not valid TOML: {exc}") from None
+    except RecursionError:  # tomllib parses nested arrays and tables recursively
+        raise CellError(f"{shown}: values nested too deeply; expected {what}") from None
 
 
 def _axis(shown: str, i: int, raw: dict, base: Cell, cell_data: dict, cell_path: str) -> Axis:
@@ -119,6 +128,32 @@ def _axis(shown: str, i: int, raw: dict, base: Cell, cell_data: dict, cell_path:
     path = parse_key_path(key, f"{where}.key")
     check_key_path(path, key, base, cell_data, f"{where}.key", cell_path)
     return Axis(key, path, _values(raw, _Reader(shown), f"axis[{i}]"))
+
+
+def _check_range(shown: str, i: int, raw: dict, axis: Axis, base: Cell, cell_data: dict, cell_path: str) -> None:
+    """The axis's least and greatest value, each put into the base cell, must be values the key
+    accepts (its range in docs/cell-format.md): a value the cell refuses for the key itself is a
+    mistake in the sweep file, not a grid of error rows. A refusal that names another key (two
+    start points that coincide at one value) is the point's own: an error row, as documented."""
+    shown_key = _shown_path(axis.path)
+    for value in sorted({min(axis.values), max(axis.values)}):
+        try:
+            parse_cell(put(cell_data, axis.path, value, base), cell_path, "probe")
+        except CellError as exc:
+            text = str(exc)
+            marker = f": {shown_key}: "
+            if marker not in text:
+                continue
+            where = _value_key(raw, axis, value)
+            raise CellError(f"{shown}: axis[{i}].{where}: {value:g} is outside what {axis.key} accepts "
+                            f"(the cell says: {text.split(marker, 1)[1]})") from None
+
+
+def _value_key(raw: dict, axis: Axis, value: float) -> str:
+    """The sweep file's key that gives ``value``: from, to or values[j]."""
+    if "values" in raw:
+        return f"values[{axis.values.index(value)}]"
+    return "from" if value == axis.values[0] else "to"
 
 
 def _known_keys(table: dict, allowed: tuple[str, ...], where: str) -> None:
@@ -160,8 +195,7 @@ def value_at(path: tuple, data: dict, base: Cell, key: str, where: str) -> float
                 raise CellError(f"{where}: {key!r}: {_shown_path(path[:depth])} is not a list; "
                                 "expected [index] only on a list")
             if part >= len(node):
-                raise CellError(f"{where}: {key!r}: {_shown_path(path[:depth])} has {len(node)} "
-                                f"values; expected an index from 0 to {len(node) - 1}")
+                raise CellError(f"{where}: {key!r}: " + _index_text(path[:depth], len(node)))
             node = node[part]
             continue
         if not isinstance(node, dict):
@@ -196,13 +230,24 @@ def _explain_missing(path: tuple, bad: int, in_file: dict, base: Cell, key: str,
     part, parent = path[bad], path[:bad]
     fields_there = _numeric_fields(parent, base)
     if isinstance(part, int):
-        n = len(_parsed(parent, base))
-        raise CellError(f"{where}: {key!r}: {_shown_path(parent)} has {n} values; expected an index "
-                        f"from 0 to {n - 1}")
+        raise CellError(f"{where}: {key!r}: " + _index_text(parent, len(_parsed(parent, base))))
     if part in fields_there:  # a field the cell leaves unset (no jerk limit)
         return
-    raise CellError(f"{where}: {key!r}: {_shown_path(path[: bad + 1])} is not in the cell"
-                    + _suggest(part, list(in_file) + fields_there or [part]))
+    missing = f"{where}: {key!r}: {_shown_path(path[: bad + 1])} is not in the cell"
+    # the file's own keys where it has the table: the parsed cell's field names are not all
+    # keys of the cell format (a robot's task_in_base); where it has not, the fields that hold
+    # numbers (a limits table left out: velocity, acceleration, jerk)
+    choices = list(in_file) or fields_there
+    if choices:
+        raise CellError(missing + _suggest(part, choices))
+    raise CellError(missing + "; expected a key the cell file sets, or a limit left to its default")
+
+
+def _index_text(parent: tuple, n: int) -> str:
+    """Why ``[index]`` is out of range of a list of ``n`` entries at ``parent``."""
+    if n == 0:
+        return f"{_shown_path(parent)} is empty in the cell; expected a key of an entry the cell has"
+    return f"{_shown_path(parent)} has {n} values; expected an index from 0 to {n - 1}"
 
 
 def put(data: dict, path: tuple, value: float, base: Cell) -> dict:
@@ -262,7 +307,17 @@ def _numeric_fields(path: tuple, base: Cell) -> list[str]:
         node = _parsed(path, base) if path else base
     except (AttributeError, KeyError, IndexError, TypeError):
         return []
-    return [f.name for f in fields(node)] if is_dataclass(node) else []
+    if not is_dataclass(node):
+        return []
+    # only the fields that hold numbers (a limit, a speed; None where unset): the others
+    # (Controllers.handshakes) are the parsed cell's own, not keys of the cell format
+    return [f.name for f in fields(node) if _holds_numbers(getattr(node, f.name))]
+
+
+def _holds_numbers(value: object) -> bool:
+    if value is None or isinstance(value, np.ndarray):
+        return True
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
 def _values(raw: dict, reader: _Reader, key: str) -> tuple[float, ...]:
@@ -290,6 +345,8 @@ def _values(raw: dict, reader: _Reader, key: str) -> tuple[float, ...]:
                         f"(from and to are the first and last value), got {_shown_value(steps)}")
     if low == high:
         raise CellError(f"{where}.to: expected a value other than from ({low:g}); use values = [{low:g}]")
+    if not math.isfinite(high - low):
+        raise CellError(f"{where}.to: expected to - from to be a finite number, got {high:g} - {low:g}")
     # from + k (to - from) / (steps - 1), with the last value exactly `to`
     return tuple(float(v) for v in np.linspace(low, high, steps))
 
