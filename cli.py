@@ -204,13 +204,14 @@ def _plan(args) -> int:
 
 
 def _verify(args) -> int:
-    from planner.cell import load_cell, most_rows
+    from planner.cell import load_cell, most_rows, shown_path
     from planner.export import read_program_csv
-    from planner.verify import ends_inside_a_row, verify_csv
+    from planner.verify import check_period, ends_inside_a_row, verify_csv
 
     cell = load_cell(args.cell)
     try:
         t, joints = read_program_csv(args.program, max_rows=most_rows())
+        check_period(cell, t, shown_path(args.program))
         cut_off = ends_inside_a_row(args.program)
     except (OSError, ValueError) as exc:
         raise InputError(str(exc)) from None
@@ -251,9 +252,17 @@ def _sweep(args) -> int:
         print(f"interrupted; the points done are kept in {args.out}: rerun the same command to go on",
               file=sys.stderr)
         return 130
+    except MemoryError:
+        raise InputError(f"{args.sweep}: not enough memory for this sweep in this process (MemoryError); "
+                         f"the points done are kept in {args.out}: rerun with more memory") from None
     except OSError as exc:
         raise InputError(f"{args.out}: cannot write there ({exc.strerror or exc})") from None
     _emit(outcome.summary.rstrip("\n") + f"\nwrote results.csv, summary.txt, map.png to {args.out}")
+    if outcome.memory_errors:  # those points have no verdict, for the machine's fault: not a no-go
+        print(f"error: {args.sweep}: not enough memory for {outcome.memory_errors} of the points (their "
+              f"rows in {args.out}/results.csv say so); give the sweep more memory or fewer --workers",
+              file=sys.stderr)
+        return EXIT_INPUT
     return EXIT_GO if outcome.best is not None else EXIT_NO_GO
 
 

@@ -107,6 +107,23 @@ def ends_inside_a_row(path) -> bool:
         return f.read(1) not in (b"\n", b"\r")
 
 
+def check_period(cell: Cell, t: np.ndarray, shown: str) -> None:
+    """Raise ValueError when the CSV's rows are at another period than the cell's sample_time:
+    every rate would be a finite difference at the wrong step (a program at 4 ms checked as at
+    1 ms shows 16 times its acceleration), so no figure is computed; the file is named with
+    the period it has. The step is the median one: a single row off the grid is a problem of
+    the file that :func:`verify_csv` reports, not another period."""
+    if t.shape[0] < 2:
+        return
+    step = float(np.median(np.diff(t)))
+    dt = cell.sample_time
+    if abs(step - dt) <= TIME_GRID_TOLERANCE_S:
+        return
+    raise ValueError(f"{shown}: its rows are {step:g} s apart (row 3: t = {t[1]:g} s), the cell's sample_time is "
+                     f"{dt:g} s: expected a program at the cell's period; to check this program at its own, "
+                     f"verify it against a copy of the cell with sample_time = {step:g}")
+
+
 def verify_csv(cell: Cell, t: np.ndarray, joints: np.ndarray, *, cut_off: bool = False) -> Verification:
     """Re-check rows (t, joints) from first principles: limits, distance and goals by FK.
     ``cut_off``: the file ended inside its last row (:func:`ends_inside_a_row`)."""
@@ -119,7 +136,7 @@ def verify_csv(cell: Cell, t: np.ndarray, joints: np.ndarray, *, cut_off: bool =
     off = np.abs(t - expected)
     if off.max() > TIME_GRID_TOLERANCE_S:
         k = int(np.argmax(off > TIME_GRID_TOLERANCE_S))
-        problems.append(f"row {k + 1}: t = {t[k]:g} s, expected {expected[k]:g} s "
+        problems.append(f"row {k + 2}: t = {t[k]:g} s, expected {expected[k]:g} s "
                         f"(rows at the cell's sample_time {dt:g} s from t = 0)")
     program = program_of_joints(cell, joints)
     return Verification(cell, program, verify_program(cell, program), problems)

@@ -430,7 +430,7 @@ def test_verify_of_rows_off_the_time_grid_is_no_go(capsys, tmp_path, slow_plan):
     bad.write_text("\n".join(lines) + "\n", encoding="utf-8")
     code, out, _ = run(capsys, "verify", SLOW, bad)
     assert code == 1
-    assert "row 5: t = 0.05 s, expected 0.04 s" in out
+    assert "row 6: t = 0.05 s, expected 0.04 s" in out  # row 1 is the header
 
 
 def test_an_internal_error_is_one_line_and_traceback_prints_it_whole(capsys, monkeypatch):

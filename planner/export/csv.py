@@ -7,6 +7,9 @@ size bound the cell loader sets, so a huge file is refused rather than read.
 
 from __future__ import annotations
 
+import io
+import os
+import stat
 from pathlib import Path
 
 import numpy as np
@@ -39,43 +42,65 @@ MAX_CSV_ROW_BYTES = 512
 
 def read_program_csv(path: str | Path, max_rows: int) -> tuple[np.ndarray, np.ndarray]:
     """Times (N,) and joints (N, 8) of a program CSV in the spec's columns, at most ``max_rows``
-    rows (the file is refused, unread, beyond what that many rows can need).
+    rows, bounded before any parsing by bytes AND lines: a file larger than that many rows can
+    need is refused unread (its size), one with more lines than that (blank lines or short rows
+    count too) is refused before a line is split. Held at once: the file's bytes, one line of
+    text and the (N, 9) float64 result.
 
     Raises ValueError with the file, the row (1 = the header) and the column for any problem.
     """
     shown = shown_path(path)
+    limit = (max_rows + 1) * MAX_CSV_ROW_BYTES
+    what = f"a program CSV of at most {max_rows:,} rows"
     try:
-        raw = open_bounded(path, (max_rows + 1) * MAX_CSV_ROW_BYTES,
-                           f"a program CSV of at most {max_rows:,} rows")
-        # utf-8-sig: a byte-order mark (spreadsheets write one) is accepted, as in cells
-        lines = raw.decode("utf-8-sig").splitlines()
-    except UnicodeDecodeError as exc:
-        raise ValueError(f"{shown}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+        st = os.stat(path)
+        if stat.S_ISREG(st.st_mode) and st.st_size > limit:  # a sparse 5 GB file: not one byte read
+            raise ValueError(f"{shown}: larger than {limit:,} bytes ({st.st_size:,}); expected {what}")
+        raw = open_bounded(path, limit, what)
     except OSError as exc:
         raise ValueError(unreadable(exc, shown, "a program CSV")) from None
-    path = shown
-    header = [h.strip() for h in lines[0].split(",")] if lines else []
-    if tuple(header[:9]) != CSV_COLUMNS[:9]:
-        raise ValueError(f"{path}: row 1: expected the header {','.join(CSV_COLUMNS)}, got '{shown_text(','.join(header))}'")
-    rows = []
-    for number, line in enumerate(lines[1:], start=2):
-        if not line.strip():
-            continue
-        fields = line.split(",")
-        if len(fields) != len(header):  # ragged: a row lost or gained a value
-            raise ValueError(f"{path}: row {number}: expected {len(header)} comma-separated values "
-                             f"like the header, got {len(fields)}")
-        values = []
-        for column, text in zip(CSV_COLUMNS[:9], fields[:9]):
-            try:
-                value = float(text)
-            except ValueError:
-                raise ValueError(f"{path}: row {number}, column {column}: expected a number, got '{shown_text(text.strip())}'") from None
-            if not np.isfinite(value):
-                raise ValueError(f"{path}: row {number}, column {column}: expected a finite number, got '{shown_text(text.strip())}'")
-            values.append(value)
-        rows.append(values)
-    if not rows:
-        raise ValueError(f"{path}: expected at least one row of numbers after the header")
-    data = np.array(rows, dtype=np.float64)
-    return data[:, 0], data[:, 1:9]
+    line_ends = raw.count(b"\n") + raw.count(b"\r")  # universal newlines: at least one per line
+    if line_ends > max_rows + 1:
+        raise ValueError(f"{shown}: more than {max_rows + 1:,} lines ({line_ends:,} line ends); expected {what} "
+                         "after the header")
+    lines = io.TextIOWrapper(io.BytesIO(raw), encoding="utf-8-sig", newline=None)  # one line at a time
+    data = np.empty((line_ends + 1, 9), dtype=np.float64)
+    count, number, header = 0, 0, None
+    try:
+        for number, line in enumerate(lines, start=1):
+            line = line.rstrip("\n")
+            if header is None:
+                header = [h.strip() for h in line.split(",")]
+                if tuple(header[:9]) != CSV_COLUMNS[:9]:
+                    raise ValueError(f"{shown}: row 1: expected the header {','.join(CSV_COLUMNS)}, "
+                                     f"got '{shown_text(','.join(header))}'")
+                continue
+            if line.strip():
+                data[count] = _row(line, header, shown, number)
+                count += 1
+    except UnicodeDecodeError as exc:
+        # utf-8-sig: a byte-order mark (spreadsheets write one) is accepted, as in cells
+        raise ValueError(f"{shown}: row {number + 1}: not UTF-8 text ({exc.reason})") from None
+    if header is None:
+        raise ValueError(f"{shown}: row 1: expected the header {','.join(CSV_COLUMNS)}, got ''")
+    if not count:
+        raise ValueError(f"{shown}: expected at least one row of numbers after the header")
+    return data[:count, 0].copy(), data[:count, 1:9].copy()
+
+
+def _row(line: str, header: list[str], shown: str, number: int) -> list[float]:
+    """The 9 numbers (t, the joints) of one data row, else ValueError naming the row and column."""
+    fields = line.split(",")
+    if len(fields) != len(header):  # ragged: a row lost or gained a value
+        raise ValueError(f"{shown}: row {number}: expected {len(header)} comma-separated values "
+                         f"like the header, got {len(fields)}")
+    values = []
+    for column, text in zip(CSV_COLUMNS[:9], fields[:9]):
+        try:
+            value = float(text)
+        except ValueError:
+            raise ValueError(f"{shown}: row {number}, column {column}: expected a number, got '{shown_text(text.strip())}'") from None
+        if not np.isfinite(value):
+            raise ValueError(f"{shown}: row {number}, column {column}: expected a finite number, got '{shown_text(text.strip())}'")
+        values.append(value)
+    return values

@@ -25,7 +25,7 @@ from multiprocessing.connection import wait
 from typing import Any, Callable, Iterable, Protocol
 
 from planner.sweep.grid import Point
-from planner.sweep.point import PointResult, error_result, run_point
+from planner.sweep.point import NOT_ENOUGH_MEMORY, PointResult, error_result, memory_reason, run_point
 
 OnResult = Callable[[Any], None]
 
@@ -60,7 +60,10 @@ class PointTask:
         return run_point(p.index, p.cell_data, p.cell_path, p.default_name)
 
     def died(self, exit_code: int | None) -> PointResult:
-        return error_result(self.index, f"the worker process died running this point (exit code {exit_code})")
+        limit = address_space_limit()
+        hint = (f"; under this address-space limit ({limit / 2**20:.0f} MB a process) most likely "
+                f"{NOT_ENOUGH_MEMORY}" if limit is not None else "")
+        return error_result(self.index, f"the worker process died running this point (exit code {exit_code}){hint}")
 
     def timed_out(self, seconds: float) -> PointResult:
         return error_result(self.index, timeout_message(seconds))
@@ -75,6 +78,59 @@ def default_workers() -> int:
     except AttributeError:  # not on Linux
         cores = os.cpu_count() or 1
     return max(1, min(cores, MOST_WORKERS))
+
+
+def address_space_limit() -> int | None:
+    """RLIMIT_AS of this process (``ulimit -v``) in bytes, or None without one."""
+    try:
+        import resource
+
+        limit = resource.getrlimit(resource.RLIMIT_AS)[0]
+    except (ImportError, OSError, ValueError):
+        return None
+    return None if limit == resource.RLIM_INFINITY or limit < 0 else int(limit)
+
+
+#: Address space a process of the sweep needs under ``ulimit -v`` (bytes): measured, a pool
+#: worker holds 251 MB after its imports and about 480 MB (virtual) after a point of the paper
+#: cell without a limit; under limits a 24-point sweep of it ran with 390 MB a process (all go)
+#: and not with 244 MB (every point a MemoryError) or 293 MB (the pool ran, the map's OpenBLAS
+#: buffer could not be had and OpenBLAS ended the process). Below this the sweep is refused,
+#: before any work, rather than lose its points or its summary.
+SWEEP_PROCESS_BYTES = 320 * 2**20
+
+
+def check_memory() -> None:
+    """Raise CellError "not enough memory" when a process of the sweep cannot have the address
+    space it needs (SWEEP_PROCESS_BYTES under ``ulimit -v``), and load what the final files need
+    (matplotlib, pyarrow, the BLAS buffer) now, so that a want of memory there is an exit 2
+    before the folder is made, not a process that OpenBLAS ends after the points are done."""
+    from planner.cell import CellError
+
+    limit = address_space_limit()
+    if limit is not None and limit < SWEEP_PROCESS_BYTES:
+        raise CellError(f"{NOT_ENOUGH_MEMORY} for a sweep ({SWEEP_PROCESS_BYTES / 2**20:.0f} MB of address "
+                        f"space a process needed, {limit / 2**20:.0f} MB allowed by ulimit -v)")
+    try:
+        import numpy as np
+
+        np.ones((64, 64)) @ np.ones((64, 64))  # OpenBLAS's buffer, taken while there is room
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot  # noqa: F401
+        try:
+            import pyarrow.parquet  # noqa: F401
+        except ImportError as exc:
+            if memory_reason(exc):
+                raise
+    except (MemoryError, ImportError, OSError) as exc:
+        reason = memory_reason(exc)
+        if not reason:
+            raise
+        available = "" if limit is None else f", {limit / 2**20:.0f} MB allowed by ulimit -v"
+        raise CellError(f"{NOT_ENOUGH_MEMORY} for a sweep: the libraries of its map and results "
+                        f"could not be loaded ({type(exc).__name__}{available})") from None
 
 
 def timeout_message(seconds: float) -> str:
@@ -267,8 +323,8 @@ def check_connect_timeout(seconds: float) -> float:
 
 
 def check_engine(scheduler: str | None, connect_timeout: float = CONNECT_TIMEOUT_S) -> None:
-    """Raise CellError naming ``--scheduler`` and the address when the engine cannot run: Dask
-    not installed, or an address where no Dask scheduler answers within ``connect_timeout`` s
+    """Raise CellError when the engine cannot run: not enough memory (:func:`check_memory`),
+    or, naming ``--scheduler`` and the address, Dask not installed, or an address where no Dask scheduler answers within ``connect_timeout`` s
     (nothing listens, a server that says nothing, a server of another kind). Called before the
     output folder is made; the local pool and ``"local"`` need no check here.
 
@@ -278,6 +334,7 @@ def check_engine(scheduler: str | None, connect_timeout: float = CONNECT_TIMEOUT
     """
     from planner.cell import CellError
 
+    check_memory()
     if scheduler is None:
         return
     try:

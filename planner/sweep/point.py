@@ -45,6 +45,27 @@ def error_result(index: int, message: str) -> PointResult:
     return PointResult(index, "error", None, None, None, "", None, message, "error")
 
 
+#: How an error row for a point that ran out of memory begins (the sweep's exit status is 2
+#: then: the machine, not the layout, decided it).
+NOT_ENOUGH_MEMORY = "not enough memory"
+#: What the operating system says when a shared library cannot be mapped for want of memory.
+_NO_MEMORY_TEXTS = ("failed to map segment", "cannot allocate memory", "out of memory")
+
+
+def memory_reason(exc: BaseException) -> str:
+    """The error text when ``exc`` is a want of memory (a MemoryError, or a library that could
+    not be loaded under a memory limit), else ""."""
+    if isinstance(exc, MemoryError):
+        return f"{NOT_ENOUGH_MEMORY} for this point (MemoryError{': ' + str(exc) if str(exc) else ''})"
+    if isinstance(exc, (ImportError, OSError)) and any(t in str(exc).lower() for t in _NO_MEMORY_TEXTS):
+        return f"{NOT_ENOUGH_MEMORY} for this point (a library could not be loaded: {exc})"
+    return ""
+
+
+def is_memory_error(row: PointResult) -> bool:
+    return row.verdict == "error" and row.reason.startswith(NOT_ENOUGH_MEMORY)
+
+
 def run_point(index: int, cell_data: dict, cell_path: str, default_name: str) -> PointResult:
     """Check the point's cell with repair (planner.pipeline.plan) and return its row.
 
@@ -56,13 +77,13 @@ def run_point(index: int, cell_data: dict, cell_path: str, default_name: str) ->
         check_work(cell)
     except CellError as exc:
         return error_result(index, str(exc))
-    from planner.pipeline import plan
-    from planner.report import to_dict
-
     try:
+        from planner.pipeline import plan
+        from planner.report import to_dict
+
         return result_of_report(index, to_dict(plan(cell)))
     except Exception as exc:  # a planner bug at one point must not lose the sweep
-        return error_result(index, f"internal error ({type(exc).__name__}: {exc})")
+        return error_result(index, memory_reason(exc) or f"internal error ({type(exc).__name__}: {exc})")
 
 
 def result_of_report(index: int, report: dict) -> PointResult:

@@ -12,7 +12,7 @@ from planner.sweep.batch import check_workers
 from planner.sweep.engines import CONNECT_TIMEOUT_S, check_engine, default_workers, run_dask, run_pool, run_serial
 from planner.sweep.grid import point_data, points
 from planner.sweep.plot import write_map
-from planner.sweep.point import REASON_CLASSES, PointResult
+from planner.sweep.point import NOT_ENOUGH_MEMORY, REASON_CLASSES, PointResult, is_memory_error
 from planner.sweep.progress import Progress
 from planner.sweep.spec import Sweep, load_sweep, parse_key_path
 from planner.sweep.toml_out import dumps
@@ -26,6 +26,7 @@ class SweepOutcome:
     counts: dict[str, int]  # verdict -> points
     best: PointResult | None  # the fastest go point; None where no point is go
     summary: str  # the text of summary.txt
+    memory_errors: int = 0  # error rows of points that ran out of memory (exit 2: see cli)
 
 
 def run_sweep(sweep_path: str | Path, out: str | Path, *, workers: int | None = None,
@@ -114,7 +115,7 @@ def finish(out: Path, sweep: Sweep, values: list[tuple[float, ...]], rows: list[
         files.remove_stale(out, files.BEST)
     text = summary_text(sweep, rows, counts, best, values, complete)
     files.write_atomic(out / files.SUMMARY, text)
-    return SweepOutcome(out, counts, best, text)
+    return SweepOutcome(out, counts, best, text, sum(map(is_memory_error, rows)))
 
 
 def point_text(sweep: Sweep, values: tuple[float, ...]) -> str:
@@ -130,8 +131,9 @@ def summary_text(sweep: Sweep, rows: list[PointResult], counts: dict, best: Poin
         lines.append(f"INCOMPLETE: {len(rows)} of {sweep.size} points done; rerun to finish")
     by_class = {c: sum(r.verdict == "no-go" and r.reason_class == c for r in rows) for c in REASON_CLASSES}
     classes = ", ".join(f"{c} {n}" for c, n in by_class.items() if n)
+    memory = sum(map(is_memory_error, rows))
     lines.append(f"go {counts['go']}, no-go {counts['no-go']}" + (f" ({classes})" if classes else "")
-                 + f", error {counts['error']}")
+                 + f", error {counts['error']}" + (f" ({memory} {NOT_ENOUGH_MEMORY})" if memory else ""))
     if best is None:
         lines.append("no point is go: see results.csv for the reasons")
     else:
