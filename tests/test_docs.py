@@ -102,7 +102,16 @@ def test_the_readme_python_snippet_runs(monkeypatch):
     # the files written, the written program verified, the online loop stepped
     assert "wrote A.as, B.as, clearance.png, joints.png, program.csv, raw.csv, report.json, xy.png\n" in text
     assert "verify: go 0 violations\n" in text
-    assert "online t = 0.100 s, limits held: True\n" in text
+    import planner
+
+    # the online line reports every cycle, not the last one's flag: derived here by stepping
+    # the same cell again (the paper cell's first cycle is not ok, the last one is)
+    stepper = planner.OnlineStepper(planner.load_cell(ROOT / "cells" / "paper_table2.toml"))
+    cycles = [stepper.cycle() for _ in range(100)]
+    broke = [c.t for c in cycles if not c.ok]
+    assert f"online t = {cycles[-1].t:.3f} s, limits held in every cycle: {not broke}" in text
+    if broke:
+        assert f"({len(broke)} of 100 broke one, the first at t = {broke[0]:.3f} s)\n" in text
 
 
 def test_help_names_the_installed_command(capsys):

@@ -22,39 +22,11 @@ from typing import Callable
 from planner import pipeline  # pipeline.plan looked up at each call: a test may replace it
 from planner.cell import CellError, load_cell, shown_path
 from planner.report import CheckedCell
+from planner.sweep.engines import MOST_WORKERS, check_workers, parse_workers  # noqa: F401  (cli's names)
 from planner.sweep.one_thread import pin
 
 #: The JUnit error type (CheckedCell.error_type) of a cell whose worker process died.
 WORKER_DIED = "worker died"
-#: What ``--workers`` accepts: one process (in-process) up to a pool far larger than any machine
-#: this is run on needs; a bigger number is more likely a typo than a wish.
-MOST_WORKERS = 64
-
-
-def parse_workers(text: str, least: int = 1) -> int:
-    """``--workers N`` as a whole number least..MOST_WORKERS, else a CellError naming the option
-    (``check``: 1 and up; ``sweep``: 0, in this process, and up)."""
-    try:
-        n = int(text.strip())
-    except ValueError:
-        n = None
-    if n is None or not least <= n <= MOST_WORKERS:
-        raise CellError(f"--workers: expected a whole number {_workers_range(least)}, got {text!r}")
-    return n
-
-
-def check_workers(n: int, least: int = 1) -> int:
-    """A number of workers given as a number (run_sweep's ``workers``): the same rule."""
-    if isinstance(n, bool) or not isinstance(n, int) or not least <= n <= MOST_WORKERS:
-        raise CellError(f"--workers: expected a whole number {_workers_range(least)}, got {n!r}")
-    return n
-
-
-def _workers_range(least: int) -> str:
-    zero = " (0: in this process)" if least == 0 else ""
-    return f"of worker processes from {least}{zero} to {MOST_WORKERS}"
-
-
 class RemoteTraceback(Exception):
     """The traceback of an exception raised in a worker process, as the cause of its copy here."""
 
@@ -141,7 +113,7 @@ def check_batch(paths: list[str], *, repair: bool, workers: int, progress: Calla
             raise result.exception from RemoteTraceback(f"\n(in the worker process)\n{result.traceback}")
         done[result.index] = result
 
-    from planner.sweep.engines import run_tasks  # the pool's machinery only where it is used
+    from planner.sweep.engines import run_tasks
 
     run_tasks(tasks, on_result, workers)
     cases = []

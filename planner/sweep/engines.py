@@ -24,6 +24,7 @@ from dataclasses import dataclass
 from multiprocessing.connection import wait
 from typing import Any, Callable, Iterable, Protocol
 
+from planner.cell import CellError
 from planner.sweep.grid import Point
 from planner.sweep.point import NOT_ENOUGH_MEMORY, PointResult, error_result, memory_reason, run_point
 
@@ -69,10 +70,37 @@ class PointTask:
         return error_result(self.index, timeout_message(seconds))
 
 
+#: What ``--workers`` accepts: one process (in-process) up to a pool far larger than any machine
+#: this is run on needs; a bigger number is more likely a typo than a wish.
+MOST_WORKERS = 64
+
+
+def parse_workers(text: str, least: int = 1) -> int:
+    """``--workers N`` as a whole number least..MOST_WORKERS, else a CellError naming the option
+    (``check``: 1 and up; ``sweep``: 0, in this process, and up)."""
+    try:
+        n = int(text.strip())
+    except ValueError:
+        n = None
+    if n is None or not least <= n <= MOST_WORKERS:
+        raise CellError(f"--workers: expected a whole number {_workers_range(least)}, got {text!r}")
+    return n
+
+
+def check_workers(n: int, least: int = 1) -> int:
+    """A number of workers given as a number (run_sweep's ``workers``): the same rule."""
+    if isinstance(n, bool) or not isinstance(n, int) or not least <= n <= MOST_WORKERS:
+        raise CellError(f"--workers: expected a whole number {_workers_range(least)}, got {n!r}")
+    return n
+
+
+def _workers_range(least: int) -> str:
+    zero = " (0: in this process)" if least == 0 else ""
+    return f"of worker processes from {least}{zero} to {MOST_WORKERS}"
+
+
 def default_workers() -> int:
     """All cores this process may use, at most MOST_WORKERS (the cap of ``--workers``)."""
-    from planner.sweep.batch import MOST_WORKERS
-
     try:
         cores = len(os.sched_getaffinity(0))
     except AttributeError:  # not on Linux
@@ -105,8 +133,6 @@ def check_memory() -> None:
     space it needs (SWEEP_PROCESS_BYTES under ``ulimit -v``), and load what the final files need
     (matplotlib, pyarrow, the BLAS buffer) now, so that a want of memory there is an exit 2
     before the folder is made, not a process that OpenBLAS ends after the points are done."""
-    from planner.cell import CellError
-
     limit = address_space_limit()
     if limit is not None and limit < SWEEP_PROCESS_BYTES:
         raise CellError(f"{NOT_ENOUGH_MEMORY} for a sweep ({SWEEP_PROCESS_BYTES / 2**20:.0f} MB of address "
@@ -315,8 +341,6 @@ _MOST_HANDSHAKE_BYTES = 64 * 1024
 def check_connect_timeout(seconds: float) -> float:
     """``--connect-timeout S`` as a number of seconds, else a CellError naming the option."""
     if not (isinstance(seconds, (int, float)) and math.isfinite(seconds) and 0 < seconds <= MOST_CONNECT_TIMEOUT_S):
-        from planner.cell import CellError
-
         raise CellError(f"--connect-timeout: expected seconds above 0 and at most {MOST_CONNECT_TIMEOUT_S:g}, "
                         f"got {seconds!r}")
     return float(seconds)
@@ -332,8 +356,6 @@ def check_engine(scheduler: str | None, connect_timeout: float = CONNECT_TIMEOUT
     message length, the frame count and lengths, then msgpack): the probe reads that much and
     no more, so a silent or foreign server ends in the time given, not in Dask's own retries.
     """
-    from planner.cell import CellError
-
     check_memory()
     if scheduler is None:
         return

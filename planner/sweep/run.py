@@ -8,8 +8,8 @@ from pathlib import Path
 
 from planner.cell import CellError, parse_cell
 from planner.sweep import results as files
-from planner.sweep.batch import check_workers
-from planner.sweep.engines import CONNECT_TIMEOUT_S, check_engine, default_workers, run_dask, run_pool, run_serial
+from planner.sweep.engines import (CONNECT_TIMEOUT_S, check_engine, check_workers, default_workers, run_dask,
+                                   run_pool, run_serial)
 from planner.sweep.grid import point_data, points
 from planner.sweep.plot import write_map
 from planner.sweep.point import NOT_ENOUGH_MEMORY, REASON_CLASSES, PointResult, is_memory_error

@@ -131,10 +131,16 @@ def _axis(shown: str, i: int, raw: dict, base: Cell, cell_data: dict, cell_path:
 
 
 def _check_range(shown: str, i: int, raw: dict, axis: Axis, base: Cell, cell_data: dict, cell_path: str) -> None:
-    """The axis's least and greatest value, each put into the base cell, must be values the key
-    accepts (its range in docs/cell-format.md): a value the cell refuses for the key itself is a
-    mistake in the sweep file, not a grid of error rows. A refusal that names another key (two
-    start points that coincide at one value) is the point's own: an error row, as documented."""
+    """A range's ends (from, to), each put into the base cell, must be values the key accepts
+    (its range in docs/cell-format.md): a range that starts or ends where the cell refuses the
+    key itself is a mistake in the sweep file, not a block of error rows. A refusal that names
+    another key (two start points that coincide at one value) is the point's own, an error row,
+    as is one value of a ``values`` list that the key does not accept (docs/sweep.md)."""
+    if "values" in raw:
+        if not math.isfinite(max(axis.values) - min(axis.values)):
+            raise CellError(f"{shown}: axis[{i}].values: expected numbers whose spread is a finite "
+                            f"number, got {min(axis.values):g} .. {max(axis.values):g}")
+        return
     shown_key = _shown_path(axis.path)
     for value in sorted({min(axis.values), max(axis.values)}):
         try:
@@ -144,16 +150,9 @@ def _check_range(shown: str, i: int, raw: dict, axis: Axis, base: Cell, cell_dat
             marker = f": {shown_key}: "
             if marker not in text:
                 continue
-            where = _value_key(raw, axis, value)
+            where = "from" if value == axis.values[0] else "to"
             raise CellError(f"{shown}: axis[{i}].{where}: {value:g} is outside what {axis.key} accepts "
                             f"(the cell says: {text.split(marker, 1)[1]})") from None
-
-
-def _value_key(raw: dict, axis: Axis, value: float) -> str:
-    """The sweep file's key that gives ``value``: from, to or values[j]."""
-    if "values" in raw:
-        return f"values[{axis.values.index(value)}]"
-    return "from" if value == axis.values[0] else "to"
 
 
 def _known_keys(table: dict, allowed: tuple[str, ...], where: str) -> None:
