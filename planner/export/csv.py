@@ -59,7 +59,8 @@ def read_program_csv(path: str | Path, max_rows: int) -> tuple[np.ndarray, np.nd
         raw = open_bounded(path, limit, what)
     except OSError as exc:
         raise ValueError(unreadable(exc, shown, "a program CSV")) from None
-    line_ends = raw.count(b"\n") + raw.count(b"\r")  # universal newlines: at least one per line
+    # universal newlines: \n, \r or \r\n end a line (a spreadsheet's CRLF file is one a row)
+    line_ends = raw.count(b"\n") + raw.count(b"\r") - raw.count(b"\r\n")
     if line_ends > max_rows + 1:
         raise ValueError(f"{shown}: more than {max_rows + 1:,} lines ({line_ends:,} line ends); expected {what} "
                          "after the header")

@@ -30,28 +30,50 @@ THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"
 #: scipy's, casadi's and a system OpenBLAS): the first one a library has is called.
 _SETTERS = ("scipy_openblas_set_num_threads64_", "scipy_openblas_set_num_threads",
             "openblas_set_num_threads64_", "openblas_set_num_threads")
-_pinned: set[str] = set()  # the libraries already set, by path
+_GETTERS = ("scipy_openblas_get_num_threads64_", "scipy_openblas_get_num_threads",
+            "openblas_get_num_threads64_", "openblas_get_num_threads")
 
 
 def pin() -> None:
     """One thread for every BLAS of this process, loaded now or later (see the module doc)."""
     for name in THREAD_VARIABLES:
         os.environ[name] = "1"
+    set_blas_threads(1)
+
+
+def set_blas_threads(n: int) -> None:
+    """Set the thread count of every OpenBLAS loaded now (not the variables)."""
+    for lib in _libraries():
+        fn = _first(lib, _SETTERS)
+        if fn is not None:
+            fn.argtypes = [ctypes.c_int]
+            fn.restype = None
+            fn(n)
+
+
+def blas_threads() -> dict[str, int]:
+    """The thread count of every OpenBLAS loaded now, by its file's path."""
+    out = {}
+    for path, lib in zip(_loaded_openblas(), _libraries()):
+        fn = _first(lib, _GETTERS)
+        if fn is not None:
+            fn.restype = ctypes.c_int
+            out[path] = fn()
+    return out
+
+
+def _libraries() -> list:
+    libs = []
     for path in _loaded_openblas():
-        if path in _pinned:
-            continue
-        _pinned.add(path)
         try:
-            lib = ctypes.CDLL(path)
+            libs.append(ctypes.CDLL(path))  # already loaded: a handle, no second copy
         except OSError:
-            continue
-        for setter in _SETTERS:
-            fn = getattr(lib, setter, None)
-            if fn is not None:
-                fn.argtypes = [ctypes.c_int]
-                fn.restype = None
-                fn(1)
-                break
+            libs.append(None)
+    return libs
+
+
+def _first(lib, names: tuple[str, ...]):
+    return next((getattr(lib, n) for n in names if lib is not None and hasattr(lib, n)), None)
 
 
 def _loaded_openblas() -> list[str]:

@@ -1,6 +1,9 @@
-"""cli.py verify on programs that are wrong at their ends: every row fine, the task not done."""
+"""cli.py verify on programs that are wrong at their ends (every row fine, the task not done), and
+on CSVs that are hostile as files: bounded by bytes and lines before parsing, another period."""
 
 from __future__ import annotations
+
+import pytest
 
 import cli
 from tests.helpers import PAPER_CELL as PAPER
@@ -67,3 +70,65 @@ def test_a_long_bad_value_in_a_csv_is_echoed_short(tmp_path, capsys):
     assert cli.main(["verify", str(PAPER), str(csv)]) == 2
     err = capsys.readouterr().err
     assert "row 2, column t: expected a number, got 'yyyy" in err and len(err) < 400
+
+
+# --- a CSV bounded by bytes and lines before parsing; another period is exit 2 ----------------
+
+
+def _header() -> str:
+    from planner.export import CSV_COLUMNS
+
+    return ",".join(CSV_COLUMNS) + "\n"
+
+
+def test_a_csv_over_its_byte_bound_is_refused_by_its_size_unread(tmp_path):
+    import os
+
+    from planner.export import MAX_CSV_ROW_BYTES, read_program_csv
+
+    csv = tmp_path / "sparse.csv"
+    with open(csv, "wb") as f:  # 1 GB of holes: nothing on disk, and nothing may be read
+        f.truncate(1 << 30)
+    limit = 4 * MAX_CSV_ROW_BYTES
+    with pytest.raises(ValueError, match=f"larger than {limit:,} bytes \\({1 << 30:,}\\)"):
+        read_program_csv(csv, max_rows=3)
+    assert os.stat(csv).st_blocks == 0  # still all holes
+
+
+@pytest.mark.parametrize("body", ["\n" * 10, "0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0\n" * 10, "\r" * 10],
+                         ids=["blank-lines", "short-rows", "carriage-returns"])
+def test_a_csv_of_more_lines_than_rows_is_refused_before_a_line_is_split(tmp_path, body):
+    from planner.export import read_program_csv
+
+    csv = tmp_path / "p.csv"
+    csv.write_text(_header() + body, newline="")  # 11 line ends: more than 3 rows and the header
+    with pytest.raises(ValueError, match="more than 4 lines \\(11 line ends\\)"):
+        read_program_csv(csv, max_rows=3)
+
+
+def test_blank_lines_within_the_bound_are_skipped(tmp_path):
+    from planner.export import read_program_csv
+
+    csv = tmp_path / "p.csv"
+    row = ",".join(["1.5"] * 17) + "\n"
+    csv.write_text(_header() + "\n" + row + "\r\n" + row.replace("\n", "\r\n"), newline="")
+    t, joints = read_program_csv(csv, max_rows=5)
+    assert list(t) == [1.5, 1.5] and joints.shape == (2, 8) and (joints == 1.5).all()
+
+
+def test_a_csv_at_another_period_than_the_cell_is_exit_2_naming_both(tmp_path, capsys, planned):
+    from tests.helpers import FIXTURES
+
+    slow = FIXTURES / "good" / "slow_pair.toml"  # sample_time 0.01 s
+    code, out = planned(slow, repair=False)
+    assert code == 0
+    lines = (out / "program.csv").read_text(encoding="utf-8").splitlines()
+    every_4th = tmp_path / "at_40ms.csv"  # the same program, one row in 4: rows 0.04 s apart
+    every_4th.write_text("\n".join([lines[0]] + lines[1::4]) + "\n", encoding="utf-8")
+    capsys.readouterr()
+    assert cli.main(["verify", str(slow), str(every_4th)]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""  # no figure computed at the wrong period
+    assert captured.err == (f"error: {every_4th}: its rows are 0.04 s apart (row 3: t = 0.04 s), the cell's "
+                            "sample_time is 0.01 s: expected a program at the cell's period; to check this "
+                            "program at its own, verify it against a copy of the cell with sample_time = 0.04\n")
