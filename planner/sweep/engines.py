@@ -356,6 +356,8 @@ def check_engine(scheduler: str | None, connect_timeout: float = CONNECT_TIMEOUT
     message length, the frame count and lengths, then msgpack): the probe reads that much and
     no more, so a silent or foreign server ends in the time given, not in Dask's own retries.
     """
+    if scheduler is not None and scheduler != "local":
+        connect_timeout = check_connect_timeout(connect_timeout)  # a typo costs no import
     check_memory()
     if scheduler is None:
         return
@@ -366,7 +368,6 @@ def check_engine(scheduler: str | None, connect_timeout: float = CONNECT_TIMEOUT
                         "pip install coordmotion[cluster]") from None
     if scheduler == "local":
         return
-    connect_timeout = check_connect_timeout(connect_timeout)
     from distributed.comm import parse_address
     from distributed.comm.addressing import parse_host_port
 

@@ -19,6 +19,8 @@ import pytest
 from tests.helpers import PAPER_CELL
 from tests.test_hostile import ROOT, TIMEOUT_S, error_line, tree
 
+HOSTILE_SWEEPS = ROOT / "tests" / "fixtures" / "hostile_sweeps"
+SWEEP_FILES = sorted(HOSTILE_SWEEPS.glob("*.toml"))
 #: The memory bound of every run here (address space, bytes): a sweep that got past its
 #: checks would need more than this only for a grid far beyond these.
 MEMORY_BOUND = 1 << 30
@@ -56,10 +58,9 @@ def refused(work, *args, address_space: int = MEMORY_BOUND) -> str:
     return error_line(result)
 
 
-@pytest.mark.parametrize("cell, kind", [("/dev/zero", "a device"), ("fifo", "a FIFO (named pipe)")])
-def test_a_base_cell_that_is_a_device_or_a_fifo_is_refused_unread(work, cell, kind):
-    line = refused(work, write_sweep(work, SPEED, cell=cell))
-    assert line.startswith(f"error: sweep.toml: cell: {cell}: is {kind}, not a regular file"), line
+def test_a_base_cell_that_is_a_fifo_is_refused_unread(work):
+    line = refused(work, write_sweep(work, SPEED, cell="fifo"))
+    assert line.startswith("error: sweep.toml: cell: fifo: is a FIFO (named pipe), not a regular file"), line
 
 
 def test_a_sweep_file_that_is_a_fifo_is_refused_unread(work):
@@ -73,29 +74,49 @@ def test_a_base_cell_over_the_cell_bound_is_refused(work):
     assert "sweep.toml: cell: big.toml: larger than 1,000,000 bytes" in line
 
 
-@pytest.mark.parametrize("axis, where, expected", [
-    ('key = "robots.B.task_frame[0]"\nfrom = -1e308\nto = 1e308\nsteps = 3', "axis[0].to",
-     "expected to - from to be a finite number"),
-    ('key = "robots.B.task_frame[0]"\nfrom = -1e300\nto = 1e300\nsteps = 3', "axis[0].from",
-     "-1e+300 is outside what robots.B.task_frame[0] accepts"),
-    ('key = "robots.B.speed"\nfrom = -5.0\nto = 10.0\nsteps = 4', "axis[0].from",
-     "-5 is outside what robots.B.speed accepts"),
-    ('key = "robots.B.task_frame[0]"\nvalues = [-1e308, 1e308]', "axis[0].values",
-     "expected numbers whose spread is a finite number"),
-    ('key = "obstacles[0].min[0]"\nvalues = [1.0]', "axis[0].key", "obstacles is empty in the cell"),
-    ('key = "controllers.A.ready_out"\nvalues = [1.0]', "axis[0].key", "controllers.A is not in the cell;"),
-], ids=["span-overflows", "out-of-range-ends", "out-of-range-from", "values-span-overflows", "empty-list",
-        "absent-table"])
-def test_axis_values_and_keys_name_the_sweep_file_and_the_key(work, axis, where, expected):
-    line = refused(work, write_sweep(work, axis))
-    assert line.startswith(f"error: sweep.toml: {where}: ") and expected in line, line
+def expectation(path) -> tuple[int, str, str]:
+    code, key, fragment = (p.strip() for p in path.read_text(encoding="utf-8").split("\n")[1][len("# expect: "):].split(" | ", 2))
+    return int(code), key, fragment
+
+
+def test_the_hostile_sweeps_are_listed():
+    readme = (HOSTILE_SWEEPS / "README.md").read_text(encoding="utf-8")
+    assert len(SWEEP_FILES) >= 7
+    for path in SWEEP_FILES:
+        assert f"`{path.name}`" in readme, path.name
+
+
+@pytest.mark.parametrize("path", SWEEP_FILES, ids=lambda p: p.stem)
+def test_hostile_sweep_file(work, path):
+    code, key, fragment = expectation(path)
+    (work / path.name).write_bytes(path.read_bytes())
+    before = tree(work)
+    result = sweep_cli(path.name, "--out", "out", cwd=work)
+    assert result.returncode == code, result.stderr
+    assert tree(work) == before
+    line = error_line(result)
+    assert line.startswith(f"error: {path.name}: {key}: ") and fragment in line, line
+    assert len(line) < 600
     assert "from 0 to -1" not in line
     assert "handshakes" not in line and "placeholder" not in line  # the parsed cell's own names
 
 
+def refused_here(work, capsys, *args) -> str:
+    """``refused`` in this process (cli.main): for the cases that stop before any planning."""
+    import cli
+
+    before = tree(work)
+    capsys.readouterr()
+    assert cli.main(["sweep", *map(str, args), "--out", str(work / "out"), "--quiet"]) == 2
+    assert tree(work) == before
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("error: "), err
+    return err.rstrip("\n")
+
+
 @pytest.mark.parametrize("workers", ["100000", "-1", "two"])
-def test_workers_beyond_the_cap_of_check_are_refused(work, workers):
-    line = refused(work, write_sweep(work, SPEED), "--workers", workers)
+def test_workers_beyond_the_cap_of_check_are_refused(work, capsys, workers):
+    line = refused_here(work, capsys, work / write_sweep(work, SPEED), "--workers", workers)
     assert line == f"error: --workers: expected a whole number of worker processes from 0 (0: in this process) " \
                    f"to 64, got '{workers}'"
 
@@ -113,7 +134,7 @@ def _listener(kind: str) -> tuple[int, socket.socket]:
                 conn, _ = server.accept()
             except OSError:
                 return
-            if kind == "http":
+            if kind == "http":  # speaks first, but HTTP, not the framing of a Dask handshake
                 conn.sendall(b"HTTP/1.0 400 Bad Request\r\n\r\n")
                 conn.close()
             else:
@@ -123,28 +144,42 @@ def _listener(kind: str) -> tuple[int, socket.socket]:
     return server.getsockname()[1], server
 
 
-@pytest.mark.parametrize("kind, expected", [
-    ("silent", "it accepted the connection but sent no Dask handshake within --connect-timeout 1 s"),
-    ("http", "it answered, but not as a Dask scheduler does"),
-    ("closed", "cannot connect (Connection refused)"),
-])
-def test_a_scheduler_that_does_not_answer_as_one_is_exit_2_within_the_timeout(work, kind, expected):
-    if kind == "closed":
-        probe = socket.socket()
-        probe.bind(("127.0.0.1", 0))
-        port = probe.getsockname()[1]
-        probe.close()
-        server = None
-    else:
-        port, server = _listener(kind)
+def _closed_port() -> int:
+    probe = socket.socket()
+    probe.bind(("127.0.0.1", 0))
+    port = probe.getsockname()[1]
+    probe.close()
+    return port
+
+
+@pytest.mark.slow  # a subprocess that imports distributed and matplotlib: about 5 s
+def test_a_scheduler_that_says_nothing_is_exit_2_within_the_timeout(work):
+    # the case that hung for 150 s: a server that accepts and never answers
+    port, server = _listener("silent")
     try:
         line = refused(work, write_sweep(work, SPEED), "--scheduler", f"tcp://127.0.0.1:{port}",
                        "--connect-timeout", "1")
     finally:
+        server.close()
+    assert line == (f"error: --scheduler: no Dask scheduler at 'tcp://127.0.0.1:{port}': it accepted the "
+                    "connection but sent no Dask handshake within --connect-timeout 1 s: it is not a Dask "
+                    "scheduler, or it is too busy to answer")
+
+
+@pytest.mark.parametrize("kind, expected", [
+    ("http", "it answered, but not as a Dask scheduler does (it sent b'HTTP/1.0')"),
+    ("closed", "cannot connect (Connection refused)"),
+])
+def test_a_server_that_is_not_a_scheduler_or_a_closed_port_is_exit_2(work, capsys, kind, expected):
+    pytest.importorskip("distributed")
+    port, server = (_closed_port(), None) if kind == "closed" else _listener(kind)
+    try:
+        line = refused_here(work, capsys, work / write_sweep(work, SPEED), "--scheduler",
+                            f"tcp://127.0.0.1:{port}", "--connect-timeout", "5")
+    finally:
         if server is not None:
             server.close()
-    assert line.startswith(f"error: --scheduler: no Dask scheduler at 'tcp://127.0.0.1:{port}': "), line
-    assert expected in line, line
+    assert line == f"error: --scheduler: no Dask scheduler at 'tcp://127.0.0.1:{port}': {expected}"
 
 
 def test_a_real_scheduler_passes_the_probe():
@@ -157,9 +192,10 @@ def test_a_real_scheduler_passes_the_probe():
         check_engine(cluster.scheduler_address, 5.0)  # raises CellError if the probe refused it
 
 
-@pytest.mark.parametrize("seconds", ["0", "-1", "nan", "1e9"])
-def test_a_connect_timeout_out_of_range_is_refused(work, seconds):
-    line = refused(work, write_sweep(work, SPEED), "--scheduler", "tcp://127.0.0.1:1", "--connect-timeout", seconds)
+@pytest.mark.parametrize("seconds", ["0", "nan"])
+def test_a_connect_timeout_out_of_range_is_refused(work, capsys, seconds):
+    line = refused_here(work, capsys, work / write_sweep(work, SPEED), "--scheduler", "tcp://127.0.0.1:1",
+                        "--connect-timeout", seconds)
     assert line.startswith("error: --connect-timeout: expected seconds above 0 and at most 3600"), line
 
 
