@@ -17,7 +17,7 @@ import threading
 import pytest
 
 from tests.helpers import PAPER_CELL
-from tests.test_hostile import ROOT, TIMEOUT_S, error_line, tree
+from tests.test_hostile import ROOT, TIMEOUT_S, error_line, expectation, tree
 
 HOSTILE_SWEEPS = ROOT / "tests" / "fixtures" / "hostile_sweeps"
 SWEEP_FILES = sorted(HOSTILE_SWEEPS.glob("*.toml"))
@@ -72,11 +72,6 @@ def test_a_base_cell_over_the_cell_bound_is_refused(work):
     (work / "big.toml").write_bytes(PAPER_CELL.read_bytes() + b"# " + b"x" * 2_000_000 + b"\n")
     line = refused(work, write_sweep(work, SPEED, cell="big.toml"))
     assert "sweep.toml: cell: big.toml: larger than 1,000,000 bytes" in line
-
-
-def expectation(path) -> tuple[int, str, str]:
-    code, key, fragment = (p.strip() for p in path.read_text(encoding="utf-8").split("\n")[1][len("# expect: "):].split(" | ", 2))
-    return int(code), key, fragment
 
 
 def test_the_hostile_sweeps_are_listed():
