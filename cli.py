@@ -5,7 +5,8 @@ The cell file, the outputs and the exit statuses are the contract of docs/cell-f
     python cli.py check CELL [CELL ...] [--json] [--junit FILE] [--no-repair] [--workers N]
     python cli.py plan CELL --out DIR [--no-repair] [--force]
     python cli.py verify CELL PROGRAM_CSV [--json]
-    python cli.py sweep SWEEP.toml --out DIR [--workers N] [--scheduler ADDRESS] [--point-timeout S]
+    python cli.py sweep SWEEP.toml --out DIR [--workers N] [--scheduler ADDRESS] [--connect-timeout S]
+                    [--point-timeout S]
 
 Exit status: 0 all go, 1 any no-go, 2 input error (the message names the file and the key),
 3 an internal error (one line; ``--traceback`` prints the whole traceback instead), or a

@@ -220,3 +220,21 @@ def test_a_point_out_of_memory_is_an_error_row_and_the_sweep_still_finishes(work
     assert [r.split(",")[2] for r in rows] == ["error", "error"]
     assert all("not enough memory for this point (MemoryError)" in r for r in rows)
     assert (work / "out" / "summary.txt").exists() and (work / "out" / "map.png").exists()
+
+
+@pytest.mark.slow  # a pool under a memory limit: about 5 s
+def test_a_pooled_sweep_under_400_mb_finishes_with_every_file(tmp_path):
+    # under ulimit -v 400000 a 24-point sweep of the paper cell once ended in "OpenBLAS error:
+    # Memory allocation still failed", exit 1 with every point go and no summary; here a tiny
+    # cell's two points on one worker, under the same limit
+    from tests.helpers import tiny_cell_text
+
+    (tmp_path / "tiny.toml").write_text(tiny_cell_text(), encoding="utf-8")
+    name = write_sweep(tmp_path, 'key = "robots.A.speed"\nvalues = [80.0, 100.0]', cell="tiny.toml")
+    result = sweep_cli(name, "--out", "out", "--workers", "1", cwd=tmp_path, address_space=400_000 * 1024)
+    assert result.returncode == 0, result.stderr
+    assert result.stderr == b""
+    written = {p.name for p in (tmp_path / "out").iterdir()}
+    assert {"best.toml", "map.png", "results.csv", "summary.txt"} <= written
+    rows = (tmp_path / "out" / "results.csv").read_text(encoding="utf-8").splitlines()[1:]
+    assert [r.split(",")[2] for r in rows] == ["go", "go"]
