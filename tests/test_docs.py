@@ -71,7 +71,7 @@ def test_the_contract_is_in_the_repository_at_version_1_1():
 
 
 def test_the_readme_example_cell_parses(tmp_path):
-    from planner.cell import load_cell
+    from coordmotion.planner.cell import load_cell
 
     (block,) = fenced_blocks(README.read_text(encoding="utf-8"), "toml")
     path = tmp_path / "readme_cell.toml"
@@ -102,7 +102,7 @@ def test_the_readme_python_snippet_runs(monkeypatch):
     # the files written, the written program verified, the online loop stepped
     assert "wrote A.as, B.as, clearance.png, joints.png, program.csv, raw.csv, report.json, xy.png\n" in text
     assert "verify: go 0 violations\n" in text
-    import planner
+    from coordmotion import planner
 
     # the online line reports every cycle, not the last one's flag: derived here by stepping
     # the same cell again (the paper cell's first cycle is not ok, the last one is)
@@ -115,7 +115,7 @@ def test_the_readme_python_snippet_runs(monkeypatch):
 
 
 def test_help_names_the_installed_command(capsys):
-    import cli
+    from coordmotion import cli
 
     with pytest.raises(SystemExit) as stop:
         cli.main(["--help"])

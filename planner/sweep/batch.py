@@ -19,11 +19,11 @@ import traceback
 from dataclasses import dataclass
 from typing import Callable
 
-from planner import pipeline  # pipeline.plan looked up at each call: a test may replace it
-from planner.cell import CellError, load_cell, shown_path
-from planner.report import CheckedCell
-from planner.sweep.engines import MOST_WORKERS, check_workers, parse_workers  # noqa: F401  (cli's names)
-from planner.sweep.one_thread import pin
+from coordmotion.planner import pipeline  # pipeline.plan looked up at each call: a test may replace it
+from coordmotion.planner.cell import CellError, load_cell, shown_path
+from coordmotion.planner.report import CheckedCell
+from coordmotion.planner.sweep.engines import MOST_WORKERS, check_workers, parse_workers  # noqa: F401  (cli's names)
+from coordmotion.planner.sweep.one_thread import pin
 
 #: The JUnit error type (CheckedCell.error_type) of a cell whose worker process died.
 WORKER_DIED = "worker died"
@@ -113,7 +113,7 @@ def check_batch(paths: list[str], *, repair: bool, workers: int, progress: Calla
             raise result.exception from RemoteTraceback(f"\n(in the worker process)\n{result.traceback}")
         done[result.index] = result
 
-    from planner.sweep.engines import run_tasks
+    from coordmotion.planner.sweep.engines import run_tasks
 
     run_tasks(tasks, on_result, workers)
     cases = []

@@ -9,8 +9,8 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 
-from planner.cell import CellError, check_work, parse_cell
-from planner.sweep.one_thread import pin
+from coordmotion.planner.cell import CellError, check_work, parse_cell
+from coordmotion.planner.sweep.one_thread import pin
 
 VERDICTS = ("go", "no-go", "error")
 #: What a no-go point's root cause is, for the map: the arm cannot get there (reach), a joint
@@ -78,8 +78,8 @@ def run_point(index: int, cell_data: dict, cell_path: str, default_name: str) ->
     except CellError as exc:
         return error_result(index, str(exc))
     try:
-        from planner.pipeline import plan
-        from planner.report import to_dict
+        from coordmotion.planner.pipeline import plan
+        from coordmotion.planner.report import to_dict
 
         return result_of_report(index, to_dict(plan(cell)))
     except Exception as exc:  # a planner bug at one point must not lose the sweep

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 # The cell reader's own wording for numbers, values and close matches: one home for each rule.
-from planner.cell import (MAX_CELL_BYTES, Cell, CellError, _describe, _Reader, _suggest, open_bounded, parse_cell,
+from coordmotion.planner.cell import (MAX_CELL_BYTES, Cell, CellError, _describe, _Reader, _suggest, open_bounded, parse_cell,
                           shown_path, unreadable)
 
 #: Most points a sweep may have: at about a second per point this is a day on a 2-core machine

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-import cli
+from coordmotion import cli
 from tests.helpers import PAPER_CELL as PAPER
 
 
@@ -49,7 +49,7 @@ def test_the_written_program_verifies(planned, capsys):
 def test_a_program_csv_is_read_only_as_far_as_its_rows_can_need(tmp_path):
     import pytest
 
-    from planner.export import CSV_COLUMNS, MAX_CSV_ROW_BYTES, read_program_csv
+    from coordmotion.planner.export import CSV_COLUMNS, MAX_CSV_ROW_BYTES, read_program_csv
 
     row = ",".join(["0.0"] * len(CSV_COLUMNS)) + "\n"
     csv = tmp_path / "p.csv"
@@ -63,7 +63,7 @@ def test_a_program_csv_is_read_only_as_far_as_its_rows_can_need(tmp_path):
 
 
 def test_a_long_bad_value_in_a_csv_is_echoed_short(tmp_path, capsys):
-    from planner.export import CSV_COLUMNS
+    from coordmotion.planner.export import CSV_COLUMNS
 
     csv = tmp_path / "p.csv"
     csv.write_text(",".join(CSV_COLUMNS) + "\n" + ",".join(["y" * 100_000] + ["0"] * 16) + "\n")
@@ -76,7 +76,7 @@ def test_a_long_bad_value_in_a_csv_is_echoed_short(tmp_path, capsys):
 
 
 def _header() -> str:
-    from planner.export import CSV_COLUMNS
+    from coordmotion.planner.export import CSV_COLUMNS
 
     return ",".join(CSV_COLUMNS) + "\n"
 
@@ -84,7 +84,7 @@ def _header() -> str:
 def test_a_csv_over_its_byte_bound_is_refused_by_its_size_unread(tmp_path):
     import os
 
-    from planner.export import MAX_CSV_ROW_BYTES, read_program_csv
+    from coordmotion.planner.export import MAX_CSV_ROW_BYTES, read_program_csv
 
     csv = tmp_path / "sparse.csv"
     with open(csv, "wb") as f:  # 1 GB of holes: nothing on disk, and nothing may be read
@@ -98,7 +98,7 @@ def test_a_csv_over_its_byte_bound_is_refused_by_its_size_unread(tmp_path):
 @pytest.mark.parametrize("body", ["\n" * 10, "0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0\n" * 10, "\r" * 10],
                          ids=["blank-lines", "short-rows", "carriage-returns"])
 def test_a_csv_of_more_lines_than_rows_is_refused_before_a_line_is_split(tmp_path, body):
-    from planner.export import read_program_csv
+    from coordmotion.planner.export import read_program_csv
 
     csv = tmp_path / "p.csv"
     csv.write_text(_header() + body, newline="")  # 11 line ends: more than 3 rows and the header
@@ -107,7 +107,7 @@ def test_a_csv_of_more_lines_than_rows_is_refused_before_a_line_is_split(tmp_pat
 
 
 def test_blank_lines_within_the_bound_are_skipped(tmp_path):
-    from planner.export import read_program_csv
+    from coordmotion.planner.export import read_program_csv
 
     csv = tmp_path / "p.csv"
     row = ",".join(["1.5"] * 17) + "\n"

@@ -18,9 +18,9 @@ from contextlib import redirect_stderr, redirect_stdout
 
 import pytest
 
-import cli
-from planner.sweep import one_thread
-from planner.sweep.point import result_of_report
+from coordmotion import cli
+from coordmotion.planner.sweep import one_thread
+from coordmotion.planner.sweep.point import result_of_report
 from tests.helpers import ROOT, tiny_cell_text
 
 
@@ -39,8 +39,8 @@ def test_pin_sets_every_loaded_openblas_to_one_thread_whatever_was_set_before():
 def test_a_user_thread_count_does_not_reach_the_planner():
     # a fresh process whose environment asks for 2 threads, numpy loaded with them: any command
     # of cli.main (here one that stops at once, a missing cell) pins before any planning
-    code = ("import os, sys; sys.path.insert(0, sys.argv[1]); import numpy; import cli; "
-            "from planner.sweep import one_thread; one_thread.set_blas_threads(2); "
+    code = ("import os, sys; sys.path.insert(0, sys.argv[1]); import numpy; from coordmotion import cli; "
+            "from coordmotion.planner.sweep import one_thread; one_thread.set_blas_threads(2); "
             "assert cli.main(['check', 'no-such-cell.toml', '--quiet']) == 2; "
             "print(sorted(set(one_thread.blas_threads().values())), os.environ['OPENBLAS_NUM_THREADS'])")
     out = subprocess.run([sys.executable, "-c", code, str(ROOT)], capture_output=True, text=True, timeout=60,

@@ -98,7 +98,7 @@ def test_hostile_sweep_file(work, path):
 
 def refused_here(work, capsys, *args) -> str:
     """``refused`` in this process (cli.main): for the cases that stop before any planning."""
-    import cli
+    from coordmotion import cli
 
     before = tree(work)
     capsys.readouterr()
@@ -181,7 +181,7 @@ def test_a_real_scheduler_passes_the_probe():
     pytest.importorskip("distributed")
     from distributed import LocalCluster
 
-    from planner.sweep.engines import check_engine
+    from coordmotion.planner.sweep.engines import check_engine
 
     with LocalCluster(n_workers=0, processes=False, protocol="tcp", dashboard_address=None) as cluster:
         check_engine(cluster.scheduler_address, 5.0)  # raises CellError if the probe refused it
@@ -203,8 +203,8 @@ def test_too_little_address_space_is_exit_2_not_enough_memory_before_any_work(wo
 
 
 def test_a_point_out_of_memory_is_an_error_row_and_the_sweep_still_finishes(work, monkeypatch, capsys):
-    import cli
-    import planner.pipeline
+    from coordmotion import cli
+    import coordmotion.planner.pipeline
 
     def no_memory(*args, **kwargs):
         raise MemoryError
