@@ -5,7 +5,8 @@ The cell file, the outputs and the exit statuses are the contract of docs/cell-f
     python cli.py check CELL [CELL ...] [--json] [--junit FILE] [--no-repair] [--workers N]
     python cli.py plan CELL --out DIR [--no-repair] [--force]
     python cli.py verify CELL PROGRAM_CSV [--json]
-    python cli.py sweep SWEEP.toml --out DIR [--workers N] [--scheduler ADDRESS] [--point-timeout S]
+    python cli.py sweep SWEEP.toml --out DIR [--workers N] [--scheduler ADDRESS] [--connect-timeout S]
+                    [--point-timeout S]
     python cli.py example NAME [--out DIR]
     python cli.py docs [--text]
 
@@ -75,6 +76,9 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
+    from coordmotion.planner.sweep.one_thread import pin
+
+    pin()  # one BLAS thread in every command: the same floats on every engine and machine
     from coordmotion.planner.cell import CellError
     from coordmotion.planner.export import OutputFolderError
 
@@ -218,13 +222,14 @@ def _plan(args) -> int:
 
 
 def _verify(args) -> int:
-    from coordmotion.planner.cell import load_cell, most_rows
+    from coordmotion.planner.cell import load_cell, most_rows, shown_path
     from coordmotion.planner.export import read_program_csv
-    from coordmotion.planner.verify import ends_inside_a_row, verify_csv
+    from coordmotion.planner.verify import check_period, ends_inside_a_row, verify_csv
 
     cell = load_cell(args.cell)
     try:
         t, joints = read_program_csv(args.program, max_rows=most_rows())
+        check_period(cell, t, shown_path(args.program))
         cut_off = ends_inside_a_row(args.program)
     except (OSError, ValueError) as exc:
         raise InputError(str(exc)) from None
@@ -242,9 +247,11 @@ def _sweep_parser(sub, common) -> None:
     s = sub.add_parser("sweep", parents=[common], help="check every point of a grid over a cell's keys; write results, map, best cell to DIR")
     s.add_argument("sweep", metavar="SWEEP.toml")
     s.add_argument("--out", required=True, metavar="DIR", help="new or empty folder, or this sweep's folder to resume")
-    s.add_argument("--workers", type=int, metavar="N", help="worker processes (default: all cores; 0: in this process)")
+    s.add_argument("--workers", metavar="N", help="worker processes, 0..64 (default: all cores up to 64; 0: in this process)")
     s.add_argument("--scheduler", metavar="ADDRESS", help="run on a Dask cluster at ADDRESS; 'local' starts a LocalCluster")
     s.add_argument("--point-timeout", type=float, metavar="S", help="stop a point after S seconds (an error row)")
+    s.add_argument("--connect-timeout", type=float, default=10.0, metavar="S",
+                   help="seconds the --scheduler ADDRESS may take to answer (default 10)")
     s.add_argument("--plot", metavar="X,Y", help="the two axis keys map.png shows (more than two axes)")
     s.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
@@ -252,17 +259,28 @@ def _sweep_parser(sub, common) -> None:
 def _sweep(args) -> int:
     """Exit 0 when some point is go, 1 when none is (no layout works), 2 for bad input."""
     from coordmotion.planner.sweep import run_sweep
+    from coordmotion.planner.sweep.batch import parse_workers
 
+    workers = None if args.workers is None else parse_workers(args.workers, least=0)
     try:
-        outcome = run_sweep(args.sweep, args.out, workers=args.workers, scheduler=args.scheduler,
-                            point_timeout=args.point_timeout, plot=args.plot, progress=not args.quiet)
+        outcome = run_sweep(args.sweep, args.out, workers=workers, scheduler=args.scheduler,
+                            point_timeout=args.point_timeout, plot=args.plot, progress=not args.quiet,
+                            connect_timeout=args.connect_timeout)
     except KeyboardInterrupt:
         print(f"interrupted; the points done are kept in {args.out}: rerun the same command to go on",
               file=sys.stderr)
         return 130
+    except MemoryError:
+        raise InputError(f"{args.sweep}: not enough memory for this sweep in this process (MemoryError); "
+                         f"the points done are kept in {args.out}: rerun with more memory") from None
     except OSError as exc:
         raise InputError(f"{args.out}: cannot write there ({exc.strerror or exc})") from None
     _emit(outcome.summary.rstrip("\n") + f"\nwrote results.csv, summary.txt, map.png to {args.out}")
+    if outcome.memory_errors:  # those points have no verdict, for the machine's fault: not a no-go
+        print(f"error: {args.sweep}: not enough memory for {outcome.memory_errors} of the points (their "
+              f"rows in {args.out}/results.csv say so); give the sweep more memory or fewer --workers",
+              file=sys.stderr)
+        return EXIT_INPUT
     return EXIT_GO if outcome.best is not None else EXIT_NO_GO
 
 

@@ -22,26 +22,11 @@ from typing import Callable
 from coordmotion.planner import pipeline  # pipeline.plan looked up at each call: a test may replace it
 from coordmotion.planner.cell import CellError, load_cell, shown_path
 from coordmotion.planner.report import CheckedCell
+from coordmotion.planner.sweep.engines import MOST_WORKERS, check_workers, parse_workers  # noqa: F401  (cli's names)
+from coordmotion.planner.sweep.one_thread import pin
 
 #: The JUnit error type (CheckedCell.error_type) of a cell whose worker process died.
 WORKER_DIED = "worker died"
-#: What ``--workers`` accepts: one process (in-process) up to a pool far larger than any machine
-#: this is run on needs; a bigger number is more likely a typo than a wish.
-MOST_WORKERS = 64
-
-
-def parse_workers(text: str) -> int:
-    """``--workers N`` as a whole number 1..MOST_WORKERS, else a CellError naming the option."""
-    try:
-        n = int(text.strip())
-    except ValueError:
-        n = None
-    if n is None or not 1 <= n <= MOST_WORKERS:
-        raise CellError(f"--workers: expected a whole number of worker processes from 1 to {MOST_WORKERS}, "
-                        f"got {text!r}")
-    return n
-
-
 class RemoteTraceback(Exception):
     """The traceback of an exception raised in a worker process, as the cause of its copy here."""
 
@@ -73,6 +58,7 @@ class CellTask:
     progress: bool  # the planner's progress lines on the worker's stderr
 
     def run(self) -> CellDone:
+        pin()  # the worker's BLAS threads as in-process: one (planner.sweep.one_thread)
         started = time.perf_counter()
         try:
             p = pipeline.plan(self.cell, repair=self.repair, progress=_stderr_line if self.progress else None)
@@ -127,7 +113,7 @@ def check_batch(paths: list[str], *, repair: bool, workers: int, progress: Calla
             raise result.exception from RemoteTraceback(f"\n(in the worker process)\n{result.traceback}")
         done[result.index] = result
 
-    from coordmotion.planner.sweep.engines import run_tasks  # the pool's machinery only where it is used
+    from coordmotion.planner.sweep.engines import run_tasks
 
     run_tasks(tasks, on_result, workers)
     cases = []
@@ -143,6 +129,7 @@ def check_batch(paths: list[str], *, repair: bool, workers: int, progress: Calla
 
 def _in_process(path: str, repair: bool, progress, clock) -> CheckedCell:
     """One cell read, validated and planned here, timed as one span of ``clock``."""
+    pin()  # one BLAS thread, as in the pool: the same floats (planner.sweep.one_thread)
     started = clock()
     try:
         cell = load_cell(path)

@@ -13,16 +13,20 @@ The local pool runs any :class:`Task` (:func:`run_tasks`): a sweep's points here
 
 from __future__ import annotations
 
+import math
 import multiprocessing
 import os
+import socket
+import struct
 import time
 from collections import deque
 from dataclasses import dataclass
 from multiprocessing.connection import wait
 from typing import Any, Callable, Iterable, Protocol
 
+from coordmotion.planner.cell import CellError
 from coordmotion.planner.sweep.grid import Point
-from coordmotion.planner.sweep.point import PointResult, error_result, run_point
+from coordmotion.planner.sweep.point import NOT_ENOUGH_MEMORY, PointResult, error_result, memory_reason, run_point
 
 OnResult = Callable[[Any], None]
 
@@ -57,18 +61,102 @@ class PointTask:
         return run_point(p.index, p.cell_data, p.cell_path, p.default_name)
 
     def died(self, exit_code: int | None) -> PointResult:
-        return error_result(self.index, f"the worker process died running this point (exit code {exit_code})")
+        limit = address_space_limit()
+        hint = (f"; under this address-space limit ({limit / 2**20:.0f} MB a process) most likely "
+                f"{NOT_ENOUGH_MEMORY}" if limit is not None else "")
+        return error_result(self.index, f"the worker process died running this point (exit code {exit_code}){hint}")
 
     def timed_out(self, seconds: float) -> PointResult:
         return error_result(self.index, timeout_message(seconds))
 
 
-def default_workers() -> int:
-    """All cores this process may use."""
+#: What ``--workers`` accepts: one process (in-process) up to a pool far larger than any machine
+#: this is run on needs; a bigger number is more likely a typo than a wish.
+MOST_WORKERS = 64
+
+
+def parse_workers(text: str, least: int = 1) -> int:
+    """``--workers N`` as a whole number least..MOST_WORKERS, else a CellError naming the option
+    (``check``: 1 and up; ``sweep``: 0, in this process, and up)."""
     try:
-        return len(os.sched_getaffinity(0))
+        n = int(text.strip())
+    except ValueError:
+        n = None
+    if n is None or not least <= n <= MOST_WORKERS:
+        raise CellError(f"--workers: expected a whole number {_workers_range(least)}, got {text!r}")
+    return n
+
+
+def check_workers(n: int, least: int = 1) -> int:
+    """A number of workers given as a number (run_sweep's ``workers``): the same rule."""
+    if isinstance(n, bool) or not isinstance(n, int) or not least <= n <= MOST_WORKERS:
+        raise CellError(f"--workers: expected a whole number {_workers_range(least)}, got {n!r}")
+    return n
+
+
+def _workers_range(least: int) -> str:
+    zero = " (0: in this process)" if least == 0 else ""
+    return f"of worker processes from {least}{zero} to {MOST_WORKERS}"
+
+
+def default_workers() -> int:
+    """All cores this process may use, at most MOST_WORKERS (the cap of ``--workers``)."""
+    try:
+        cores = len(os.sched_getaffinity(0))
     except AttributeError:  # not on Linux
-        return os.cpu_count() or 1
+        cores = os.cpu_count() or 1
+    return max(1, min(cores, MOST_WORKERS))
+
+
+def address_space_limit() -> int | None:
+    """RLIMIT_AS of this process (``ulimit -v``) in bytes, or None without one."""
+    try:
+        import resource
+
+        limit = resource.getrlimit(resource.RLIMIT_AS)[0]
+    except (ImportError, OSError, ValueError):
+        return None
+    return None if limit == resource.RLIM_INFINITY or limit < 0 else int(limit)
+
+
+#: Address space a process of the sweep needs under ``ulimit -v`` (bytes): measured, a pool
+#: worker holds 251 MB after its imports and about 480 MB (virtual) after a point of the paper
+#: cell without a limit; under limits a 24-point sweep of it ran with 390 MB a process (all go)
+#: and not with 244 MB (every point a MemoryError) or 293 MB (the pool ran, the map's OpenBLAS
+#: buffer could not be had and OpenBLAS ended the process). Below this the sweep is refused,
+#: before any work, rather than lose its points or its summary.
+SWEEP_PROCESS_BYTES = 320 * 2**20
+
+
+def check_memory() -> None:
+    """Raise CellError "not enough memory" when a process of the sweep cannot have the address
+    space it needs (SWEEP_PROCESS_BYTES under ``ulimit -v``), and load what the final files need
+    (matplotlib, pyarrow, the BLAS buffer) now, so that a want of memory there is an exit 2
+    before the folder is made, not a process that OpenBLAS ends after the points are done."""
+    limit = address_space_limit()
+    if limit is not None and limit < SWEEP_PROCESS_BYTES:
+        raise CellError(f"{NOT_ENOUGH_MEMORY} for a sweep ({SWEEP_PROCESS_BYTES / 2**20:.0f} MB of address "
+                        f"space a process needed, {limit / 2**20:.0f} MB allowed by ulimit -v)")
+    try:
+        import numpy as np
+
+        np.ones((64, 64)) @ np.ones((64, 64))  # OpenBLAS's buffer, taken while there is room
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot  # noqa: F401
+        try:
+            import pyarrow.parquet  # noqa: F401
+        except ImportError as exc:
+            if memory_reason(exc):
+                raise
+    except (MemoryError, ImportError, OSError) as exc:
+        reason = memory_reason(exc)
+        if not reason:
+            raise
+        available = "" if limit is None else f", {limit / 2**20:.0f} MB allowed by ulimit -v"
+        raise CellError(f"{NOT_ENOUGH_MEMORY} for a sweep: the libraries of its map and results "
+                        f"could not be loaded ({type(exc).__name__}{available})") from None
 
 
 def timeout_message(seconds: float) -> str:
@@ -240,8 +328,109 @@ def _collect(w: _Worker, ready: set, timeout: float | None):
     return task.died(code)
 
 
+#: Seconds ``--scheduler ADDRESS`` may take to answer by default (``--connect-timeout``).
+CONNECT_TIMEOUT_S = 10.0
+#: The longest ``--connect-timeout`` accepted: an hour; more is a typo, not a slow network.
+MOST_CONNECT_TIMEOUT_S = 3600.0
+DASK_DEFAULT_PORT = 8786
+#: Largest first message a Dask server sends on a new connection (its handshake: a few dozen
+#: bytes of msgpack); a larger length is not a Dask handshake.
+_MOST_HANDSHAKE_BYTES = 64 * 1024
+
+
+def check_connect_timeout(seconds: float) -> float:
+    """``--connect-timeout S`` as a number of seconds, else a CellError naming the option."""
+    if not (isinstance(seconds, (int, float)) and math.isfinite(seconds) and 0 < seconds <= MOST_CONNECT_TIMEOUT_S):
+        raise CellError(f"--connect-timeout: expected seconds above 0 and at most {MOST_CONNECT_TIMEOUT_S:g}, "
+                        f"got {seconds!r}")
+    return float(seconds)
+
+
+def check_engine(scheduler: str | None, connect_timeout: float = CONNECT_TIMEOUT_S) -> None:
+    """Raise CellError when the engine cannot run: not enough memory (:func:`check_memory`),
+    or, naming ``--scheduler`` and the address, Dask not installed, or an address where no Dask scheduler answers within ``connect_timeout`` s
+    (nothing listens, a server that says nothing, a server of another kind). Called before the
+    output folder is made; the local pool and ``"local"`` need no check here.
+
+    A Dask scheduler sends its handshake first, unasked, on every new connection (8 bytes of
+    message length, the frame count and lengths, then msgpack): the probe reads that much and
+    no more, so a silent or foreign server ends in the time given, not in Dask's own retries.
+    """
+    if scheduler is not None and scheduler != "local":
+        connect_timeout = check_connect_timeout(connect_timeout)  # a typo costs no import
+    check_memory()
+    if scheduler is None:
+        return
+    try:
+        import distributed  # noqa: F401
+    except ImportError:
+        raise CellError("--scheduler: needs Dask distributed; install it with "
+                        "pip install coordmotion[cluster]") from None
+    if scheduler == "local":
+        return
+    from distributed.comm import parse_address
+    from distributed.comm.addressing import parse_host_port
+
+    try:
+        scheme, where = parse_address(scheduler)
+        host, port = parse_host_port(where, default_port=DASK_DEFAULT_PORT)
+    except (ValueError, TypeError) as exc:
+        raise CellError(f"--scheduler: {scheduler!r} is not an address; expected tcp://HOST:PORT, "
+                        f"HOST:PORT or local ({exc})") from None
+    if scheme not in ("tcp", "tls"):
+        return  # another transport (ucx, inproc): Dask's own connect, with --connect-timeout
+    problem = _probe(host, port, connect_timeout, handshake=scheme == "tcp")
+    if problem:
+        raise CellError(f"--scheduler: no Dask scheduler at {scheduler!r}: {problem}")
+
+
+def _probe(host: str, port: int, timeout: float, handshake: bool) -> str:
+    """Why no Dask scheduler answers at host:port within ``timeout`` s, or "" when one does."""
+    deadline = time.monotonic() + timeout
+    try:
+        sock = socket.create_connection((host, port), timeout=timeout)
+    except socket.timeout:
+        return f"no answer to a connection within --connect-timeout {timeout:g} s"
+    except OSError as exc:
+        return f"cannot connect ({exc.strerror or exc})"
+    with sock:
+        if not handshake:
+            return ""
+        try:
+            head = _read_exactly(sock, 8, deadline)
+            if head is None:
+                return "the server closed the connection without a word: it is not a Dask scheduler"
+            (length,) = struct.unpack("<Q", head)
+            if not 8 <= length <= _MOST_HANDSHAKE_BYTES:
+                return f"it answered, but not as a Dask scheduler does (it sent {head[:8]!r})"
+            body = _read_exactly(sock, length, deadline)
+        except socket.timeout:
+            return (f"it accepted the connection but sent no Dask handshake within --connect-timeout "
+                    f"{timeout:g} s: it is not a Dask scheduler, or it is too busy to answer")
+        except OSError as exc:
+            return f"the connection failed ({exc.strerror or exc})"
+    if body is None or b"pickle-protocol" not in body:
+        return "it answered, but not as a Dask scheduler does (no Dask handshake)"
+    return ""
+
+
+def _read_exactly(sock: socket.socket, n: int, deadline: float) -> bytes | None:
+    """``n`` bytes from ``sock`` before ``deadline`` (socket.timeout after it), None at EOF."""
+    data = b""
+    while len(data) < n:
+        left = deadline - time.monotonic()
+        if left <= 0:
+            raise socket.timeout
+        sock.settimeout(left)
+        chunk = sock.recv(n - len(data))
+        if not chunk:
+            return None
+        data += chunk
+    return data
+
+
 def run_dask(points: Iterable[Point], on_result: OnResult, scheduler: str, workers: int,
-             point_timeout: float | None = None) -> None:
+             point_timeout: float | None = None, connect_timeout: float = CONNECT_TIMEOUT_S) -> None:
     """The same points on a Dask distributed cluster: an existing scheduler at ``scheduler``
     (``tcp://host:8786``), or ``"local"`` for a LocalCluster of ``workers`` processes here.
 
@@ -271,7 +460,7 @@ def run_dask(points: Iterable[Point], on_result: OnResult, scheduler: str, worke
             client = Client(cluster)
         else:
             try:
-                client = Client(scheduler, timeout=30)
+                client = Client(scheduler, timeout=connect_timeout)
             except (OSError, TimeoutError, ValueError) as exc:
                 from coordmotion.planner.cell import CellError
 

@@ -9,10 +9,11 @@ from pathlib import Path
 from coordmotion.planner.cell import CellError, parse_cell
 from coordmotion.planner.shipped import schema_uri
 from coordmotion.planner.sweep import results as files
-from coordmotion.planner.sweep.engines import default_workers, run_dask, run_pool, run_serial
+from coordmotion.planner.sweep.engines import (CONNECT_TIMEOUT_S, check_engine, check_workers, default_workers, run_dask,
+                                   run_pool, run_serial)
 from coordmotion.planner.sweep.grid import point_data, points
 from coordmotion.planner.sweep.plot import write_map
-from coordmotion.planner.sweep.point import REASON_CLASSES, PointResult
+from coordmotion.planner.sweep.point import NOT_ENOUGH_MEMORY, REASON_CLASSES, PointResult, is_memory_error
 from coordmotion.planner.sweep.progress import Progress
 from coordmotion.planner.sweep.spec import Sweep, load_sweep, parse_key_path
 from coordmotion.planner.sweep.toml_out import dumps
@@ -26,26 +27,30 @@ class SweepOutcome:
     counts: dict[str, int]  # verdict -> points
     best: PointResult | None  # the fastest go point; None where no point is go
     summary: str  # the text of summary.txt
+    memory_errors: int = 0  # error rows of points that ran out of memory (exit 2: see cli)
 
 
 def run_sweep(sweep_path: str | Path, out: str | Path, *, workers: int | None = None,
               scheduler: str | None = None, point_timeout: float | None = None,
-              plot: str | None = None, progress: bool = True, stream=None) -> SweepOutcome:
+              plot: str | None = None, progress: bool = True, stream=None,
+              connect_timeout: float = CONNECT_TIMEOUT_S) -> SweepOutcome:
     """Check every point of the sweep file with repair and write DIR's files (see docs/sweep.md).
 
     ``workers``: processes (None: all cores; 0: in this process, one after another).
     ``scheduler``: a Dask scheduler address, or "local" for a LocalCluster of ``workers``.
     ``point_timeout``: s a point may take before it is stopped and made an "error" row.
     ``plot``: "X,Y", the two axis keys map.png shows when the sweep has more than two axes.
+    ``connect_timeout``: s the scheduler at ``scheduler`` may take to answer.
     """
     sweep = load_sweep(sweep_path)
     plot_axes = plot_axes_of(sweep, plot)
-    if workers is not None and workers < 0:
-        raise CellError(f"--workers: expected 0 (in this process) or more worker processes, got {workers}")
+    if workers is not None:
+        check_workers(workers, least=0)
     if point_timeout is not None and not (point_timeout > 0 and math.isfinite(point_timeout)):
         raise CellError(f"--point-timeout: expected a positive number of seconds, got {point_timeout:g}")
     if point_timeout is not None and workers == 0 and scheduler is None:
         raise CellError("--point-timeout: needs worker processes to stop a point; expected --workers 1 or more")
+    check_engine(scheduler, connect_timeout)  # before the folder: a bad engine leaves nothing behind
     out = Path(out)
     done = files.open_folder(out, sweep)
     grid = points(sweep)
@@ -61,7 +66,7 @@ def run_sweep(sweep_path: str | Path, out: str | Path, *, workers: int | None = 
     n = default_workers() if workers is None else workers
     try:
         if scheduler is not None:
-            run_dask(todo, on_result, scheduler, max(1, n), point_timeout)
+            run_dask(todo, on_result, scheduler, max(1, n), point_timeout, connect_timeout)
         elif n == 0:
             run_serial(todo, on_result)
         else:
@@ -111,7 +116,7 @@ def finish(out: Path, sweep: Sweep, values: list[tuple[float, ...]], rows: list[
         files.remove_stale(out, files.BEST)
     text = summary_text(sweep, rows, counts, best, values, complete)
     files.write_atomic(out / files.SUMMARY, text)
-    return SweepOutcome(out, counts, best, text)
+    return SweepOutcome(out, counts, best, text, sum(map(is_memory_error, rows)))
 
 
 def point_text(sweep: Sweep, values: tuple[float, ...]) -> str:
@@ -127,8 +132,9 @@ def summary_text(sweep: Sweep, rows: list[PointResult], counts: dict, best: Poin
         lines.append(f"INCOMPLETE: {len(rows)} of {sweep.size} points done; rerun to finish")
     by_class = {c: sum(r.verdict == "no-go" and r.reason_class == c for r in rows) for c in REASON_CLASSES}
     classes = ", ".join(f"{c} {n}" for c, n in by_class.items() if n)
+    memory = sum(map(is_memory_error, rows))
     lines.append(f"go {counts['go']}, no-go {counts['no-go']}" + (f" ({classes})" if classes else "")
-                 + f", error {counts['error']}")
+                 + f", error {counts['error']}" + (f" ({memory} {NOT_ENOUGH_MEMORY})" if memory else ""))
     if best is None:
         lines.append("no point is go: see results.csv for the reasons")
     else:
