@@ -188,7 +188,7 @@ def _plan(args) -> int:
     if not args.out.strip():
         raise InputError("--out: expected a folder name, got an empty one")
     out = Path(args.out)
-    cell = load_cell(args.cell)
+    cell = load_cell(args.cell, files=True)  # the work estimate counts the files written
     check_output_folder(out, force=args.force)  # before the work; again when writing
     p = plan(cell, repair=not args.no_repair, progress=_progress(args))
     files = plan_files(p)

@@ -17,8 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from limits.tolerances import (LIMIT_RELATIVE_SLACK, MAX_DENSE_SAMPLES, MAX_PATH_STEP_MM, MIN_START_DISTANCE_MM,
-                               STEP_COUNT_SLACK)
+from limits.tolerances import (DISTANCE_SETTLED_MM, GOAL_REACHED_MM, LIMIT_RELATIVE_SLACK, MAX_DENSE_SAMPLES, MAX_PATH_STEP_MM,
+                               MIN_START_DISTANCE_MM, STEP_COUNT_SLACK)
 from planner.controllers import (DEFAULT_CONTROLLERS, DEFAULT_HANDSHAKE, HANDSHAKE_KEYS, PAYLOAD_KEYS,
                                  Controllers, Handshake, Payload, Tool)
 from limits.clearance import ArmPlacement, Obstacle, PartBox, Station
@@ -35,12 +35,21 @@ MAX_CELL_BYTES = 1_000_000
 MAX_NAME_CHARS, MAX_MODEL_CHARS = 200, 64
 #: Longest value echoed in a message (characters): a 1 MB string must not give a 1 MB line.
 ECHO_CHARS = 60
-#: Memory per raw sample (a generator row, its IK, the checks, the repair, the CSV text and the
-#: plots) and per point of the densified repair path, bytes; measured (see docs/input-bounds.md):
-#: a plan of the paper cell at 0.1 ms grows its address space by about 2 050 B a raw row at its
-#: peak (the time-optimal reference of the timing stage), so 2 500 leaves a fifth in hand
-#: (tests/planner/test_memory_cap.py checks the estimate against a measured peak).
-BYTES_PER_SAMPLE, BYTES_PER_DENSE_POINT = 2_500, 8_000
+#: Memory per row, bytes, measured as the address-space growth from validation on (VmPeak;
+#: docs/input-bounds.md, tests/planner/test_memory_cap.py): what a run holds per row of the raw
+#: motion and of the program (the generator's rows, IK, checks, the repair's path and timing:
+#: 193..282 B measured), and what writing the files adds per row of the longer of the two
+#: (raw.csv, program.csv, the AS programs and the plots: 1.5..2.0 KB measured), each with a
+#: margin; and a point of the densified repair path.
+BYTES_PER_ROW_HELD, BYTES_PER_ROW_WRITTEN, BYTES_PER_DENSE_POINT = 350, 2_100, 8_000
+#: The estimated program is the longer of the joint limits' shortest program times
+#: PROGRAM_LIMITS_SLACK (one joint at a time, it is short of the program where the joints' peaks
+#: fall at different places: 1.2 times on the paper cell at 1 deg/s) and the raw motion times
+#: PROGRAM_MOTION_SLACK (the pace cap keeps the program near it).
+PROGRAM_LIMITS_SLACK, PROGRAM_MOTION_SLACK = 1.5, 1.05
+#: Memory per row of a program CSV that ``verify`` reads (its rows, FK and checks), bytes: the
+#: bound of most_rows().
+BYTES_PER_SAMPLE = 2_500
 #: Computing time per raw sample and per densified point, s (measured, on one core).
 SECONDS_PER_SAMPLE, SECONDS_PER_DENSE_POINT = 6e-6, 1e-4
 #: Most memory (bytes) and time (s) a cell may ask for; memory also at most half of what the
@@ -158,6 +167,20 @@ _VECTOR_BOUNDS = {
     "velocity": (1e6, None), "acceleration": (1e8, None), "jerk": (1e12, None),
 }
 _RATE_KEYS = ("velocity", "acceleration", "jerk")  # positive: checked in _robot
+#: Smallest rate limit per joint (deg/s, deg/s^2, deg/s^3), docs/input-bounds.md: a hundred to a
+#: thousand times below any industrial arm's (the slowest heavy axes run some 10 deg/s, 50 deg/s^2
+#: and 1e3 deg/s^3), so a deliberately slow program is still allowed, while 1 deg moved from rest
+#: to rest at these floors alone takes 10 s, 6.3 s (2 sqrt(1 / 0.1)) and 3.2 s ((32 / 1)^(1/3)): a
+#: program of a few hundred degrees fits the 1e7-sample cap at every period up to 1 ms, and no
+#: tiny or denormal limit reaches the timing (5e-324 made acc / jerk infinite there).
+RATE_MINIMUMS = {"velocity": 0.1, "acceleration": 0.1, "jerk": 1.0}
+#: The controller TOOL (robots.X.tool): |x|, |y|, |z| at most this (mm), a tool longer than the
+#: arm's reach is no tool; |o|, |a|, |t| at most TOOL_ANGLE_DEG (one turn either way).
+TOOL_OFFSET_MM, TOOL_ANGLE_DEG = 1e4, 360.0
+#: The payload ([robots.X.payload]): mass > 0 and at most this (kg), ten times the heaviest
+#: payload of any palletizer (the ZD130S carries 130 kg); the centre of gravity within
+#: TOOL_OFFSET_MM of the flange on each axis. Both are written into the AS program header.
+MAX_PAYLOAD_KG = 1e4
 _VECTOR_UNIT = {"task_frame": "mm", "start": "mm", "goal": "mm", "b_in_a": "mm", "position_min": "deg",
                 "position_max": "deg", "velocity": "deg/s", "acceleration": "deg/s^2", "jerk": "deg/s^3"}
 _UNITS = {
@@ -231,9 +254,14 @@ class _Reader:
         for i, v in enumerate(values):
             angle = i == 3 and angle_bound is not None
             limit, unit = (angle_bound, "deg") if angle else (bound, _VECTOR_UNIT[name])
-            if abs(v) > limit:
-                span = f"at most {limit:g}" if name in _RATE_KEYS else f"from {-limit:g} to {limit:g}"
-                raise self.fail(f"{key}[{i}]", f"expected a number {span} {unit}, got {_shown_number(raw[i])}")
+            if name in _RATE_KEYS:  # v <= 0 is named for the whole list in _robot
+                floor = RATE_MINIMUMS[name]
+                if v > limit or 0.0 < v < floor:
+                    raise self.fail(f"{key}[{i}]", f"expected a number from {floor:g} to {limit:g} {unit} "
+                                    f"(a real arm's limit; docs/input-bounds.md), got {_shown_number(raw[i])}")
+            elif abs(v) > limit:
+                raise self.fail(f"{key}[{i}]", f"expected a number from {-limit:g} to {limit:g} {unit}, "
+                                f"got {_shown_number(raw[i])}")
         return values
 
     def number(self, raw: object, key: str) -> float:
@@ -329,8 +357,9 @@ def open_bounded(path: str | Path, limit: int, what: str) -> bytes:
         os.close(fd)
 
 
-def load_cell(path: str | Path) -> Cell:
-    """Read and validate the cell file at ``path``; raise :class:`CellError` on any mistake."""
+def load_cell(path: str | Path, *, files: bool = False) -> Cell:
+    """Read and validate the cell file at ``path``; raise :class:`CellError` on any mistake.
+    ``files``: the cell is planned into output files (``plan``), which the work estimate counts."""
     path = Path(path)
     shown = shown_path(path)
     try:
@@ -354,7 +383,7 @@ def load_cell(path: str | Path) -> Cell:
     except RecursionError:  # tomllib parses nested arrays and tables recursively
         raise CellError(f"{shown}: values nested too deeply; expected a cell (lists of numbers, "
                         "tables two or three levels deep)") from None
-    check_work(cell)
+    check_work(cell, files)
     return cell
 
 
@@ -646,46 +675,231 @@ def most_rows() -> int:
     return int(min(MAX_SAMPLES, memory_budget_bytes() // BYTES_PER_SAMPLE))
 
 
+class WorkExceeded(CellError):
+    """A run that outgrew the work its cell was admitted with (raised during planning): an
+    input error (exit 2) that names the key to change, like the estimate's refusal."""
+
+
 @dataclass(frozen=True)
 class WorkEstimate:
-    """What a cell asks the planner for, at worst: raw samples (the generator may run to
-    max_duration), points of the densified repair path, and the memory (bytes) and time (s)."""
+    """What a cell asks the planner for, estimated from the motion itself before any of it.
 
-    samples: int
+    ``raw_rows``: the generator's rows (the motion's straight-line time plus the corrector's
+    settling bound, at most max_duration); ``program_rows``: the re-timed program's rows (the
+    longer of the raw motion and what the joint limits alone need, with their slacks, at
+    most max_duration); ``dense_points``: the densified repair path; ``limits_s``: the shortest
+    program the joint limits allow (s), with the robot, joint and key that need it.
+    """
+
+    samples: int  # the generator's cap: max_duration / sample_time + 1
+    raw_rows: int
+    program_rows: int
     dense_points: int
     step_mm: float  # the largest programmed TCP step per sample
+    motion_s: float  # the expected raw motion (s), straight lines plus settling, capped
+    limits_s: float
+    limits_binding: tuple[str, int, str, float] | None  # (robot, joint 1..4, limit key, travel deg)
+
+    files: bool = False  # the run writes the output files (plan), not only a report (check)
 
     @property
     def memory_bytes(self) -> float:
-        return self.samples * BYTES_PER_SAMPLE + self.dense_points * BYTES_PER_DENSE_POINT
+        """The run's peak: what it holds per row of the raw motion and the program, and with
+        the files what writing the longer of the two adds; plus the densified path."""
+        written = max(self.raw_rows, self.program_rows) * BYTES_PER_ROW_WRITTEN if self.files else 0
+        return ((self.raw_rows + self.program_rows) * BYTES_PER_ROW_HELD + written
+                + self.dense_points * BYTES_PER_DENSE_POINT)
 
     @property
     def seconds(self) -> float:
-        return self.samples * SECONDS_PER_SAMPLE + self.dense_points * SECONDS_PER_DENSE_POINT
+        return (self.raw_rows + self.program_rows) * SECONDS_PER_SAMPLE + self.dense_points * SECONDS_PER_DENSE_POINT
 
 
-def estimate_work(cell: Cell) -> WorkEstimate:
+def estimate_work(cell: Cell, files: bool = False) -> WorkEstimate:
     """The work of :func:`planner.pipeline.plan` on ``cell``, estimated before any of it.
 
+    The raw motion lasts about as long as the slower robot's straight line at its programmed
+    speed plus the corrector's settling bound (:func:`settling_bound_s`); where the corrector
+    does not settle (no gain, a gain too high for the period) the generator runs to max_duration.
+    The program lasts at least what the joint limits alone need between the start and goal poses
+    (:func:`limits_bound_s`), and about as long as the raw motion where its pace binds.
     The repair resamples the whole raw path so that no TCP moves more than its path step per
     sample: the point count is the motion's samples times the largest step in path steps (a
     robot at 1e6 mm/s in a 30 s motion asks for millions of points), capped as the repair caps it.
+    ``files``: the run writes the output files (``plan``), which cost more per row than the run.
     """
-    # the repair's own bounds (limits.tolerances), read here, not copied
-
     dt = cell.sample_time
-    samples = int(math.floor(cell.max_duration / dt + STEP_COUNT_SLACK)) + 1
+    cap_s = cell.max_duration
+    samples = _rows(cap_s, dt)
     robots = cell.robots.values()
     step = max(r.speed * dt for r in robots)
-    motion_s = min(cell.max_duration, max(float(np.linalg.norm(r.goal - r.start[:3])) / r.speed for r in robots))
+    straight_s = max(float(np.linalg.norm(r.goal - r.start[:3])) / r.speed for r in robots)
+    settle_s = settling_bound_s(cell)
+    motion_s = min(cap_s, rigid_motion_s(cell) + settle_s)
+    limits_s, binding = limits_bound_s(cell)
+    program_s = min(cap_s, max(PROGRAM_LIMITS_SLACK * limits_s, PROGRAM_MOTION_SLACK * motion_s))
     factor = math.ceil(step / MAX_PATH_STEP_MM)
-    dense = 0 if factor <= 1 else int(min(MAX_DENSE_SAMPLES, (math.ceil(motion_s / dt) + 1) * factor))
-    return WorkEstimate(samples=samples, dense_points=dense, step_mm=step)
+    dense = 0 if factor <= 1 else int(min(MAX_DENSE_SAMPLES, (math.ceil(min(cap_s, straight_s) / dt) + 1) * factor))
+    return WorkEstimate(samples=samples, raw_rows=_rows(motion_s, dt), program_rows=_rows(program_s, dt),
+                        dense_points=dense, step_mm=step, motion_s=motion_s, limits_s=limits_s,
+                        limits_binding=binding, files=files)
 
 
-def check_work(cell: Cell) -> None:
-    """Raise :class:`CellError` when ``cell`` asks for more than the time and memory budget, or
-    for a TCP step per sample the generator cannot resolve (docs/input-bounds.md)."""
+#: Steps of rigid_motion_s over the slower robot's straight-line time.
+_RIGID_STEPS = 400
+
+
+def rigid_motion_s(cell: Cell) -> float:
+    """How long the raw motion lasts, about (s): the pair as a rigid body, each TCP at its
+    programmed velocity toward its goal, the part of their relative velocity along the TCP-TCP
+    line shared between them by their gains (the corrector's steady state, docs/cell-format.md
+    section 3), in _RIGID_STEPS Euler steps over the slower robot's straight-line time, for at
+    most four times that; inf where the pair has not arrived by then (the generator then runs
+    to max_duration). No gain on either robot: each follows its own line."""
+    a, b = cell.robots["A"], cell.robots["B"]
+    pa, pb = [float(v) for v in a.start[:3]], [float(v) + float(o) for v, o in zip(b.start[:3], cell.b_in_a)]
+    ga, gb = [float(v) for v in a.goal], [float(v) + float(o) for v, o in zip(b.goal, cell.b_in_a)]
+    k = a.gain + b.gain
+    share = a.gain / k if k > 0.0 else None
+    l0 = math.dist(pa, pb)
+    longest = max(math.dist(pa, ga) / a.speed, math.dist(pb, gb) / b.speed)
+    if longest <= 0.0:
+        return 0.0
+    h = longest / _RIGID_STEPS
+    for step in range(4 * _RIGID_STEPS):
+        va, ea = _toward(pa, ga, a.speed, h)
+        vb, eb = _toward(pb, gb, b.speed, h)
+        if ea <= GOAL_REACHED_MM and eb <= GOAL_REACHED_MM:
+            return step * h
+        if share is not None:
+            line = [q - p for p, q in zip(pa, pb)]
+            length = math.hypot(*line) or 1.0
+            u = [c / length for c in line]
+            w = sum((q - p) * c for p, q, c in zip(va, vb, u))  # stretching speed along the line
+            va = [v + share * w * c for v, c in zip(va, u)]
+            vb = [v - (1.0 - share) * w * c for v, c in zip(vb, u)]
+        pa = [p + v * h for p, v in zip(pa, va)]
+        pb = [p + v * h for p, v in zip(pb, vb)]
+        if share is not None:  # the Euler step's drift of the length, removed as the integral does
+            line = [q - p for p, q in zip(pa, pb)]
+            length = math.hypot(*line) or 1.0
+            drift = [(length - l0) * c / length for c in line]
+            pa = [p + share * d for p, d in zip(pa, drift)]
+            pb = [q - (1.0 - share) * d for q, d in zip(pb, drift)]
+    return math.inf
+
+
+def _toward(p, goal, speed, h):
+    """The programmed velocity (mm/s) from ``p`` toward ``goal`` and the distance left (mm)."""
+    e = [g - q for q, g in zip(p, goal)]
+    left = math.hypot(*e)
+    if left <= speed * h:
+        return [c / h for c in e], left
+    return [speed * c / left for c in e], left
+
+
+def _rows(duration_s: float, dt: float) -> int:
+    return int(math.floor(duration_s / dt + STEP_COUNT_SLACK)) + 1
+
+
+def settling_bound_s(cell: Cell) -> float:
+    """How long the corrector takes, at most, to bring the TCP-TCP distance error from 10 m to
+    the generator's end tolerance (s); inf where it does not settle.
+
+    The PI corrector on both robots (docs/cell-format.md section 3) gives the distance error
+    e' = -K e - c I, I' = e with K = k_A + k_B and c = k_A / T_A + k_B / T_B: the roots of
+    s^2 + K s + c decay at least at sigma = (K - sqrt(K^2 - 4 c)) / 2 (K / 2 where they are
+    complex), and ln(1e4 mm / DISTANCE_SETTLED_MM) / sigma bounds the decay from any error a
+    cell can have. Where K * sample_time >= 1 the discrete loop is far from that continuous one
+    (unstable at 2): inf, the generator runs to max_duration.
+    """
+    a, b = cell.robots["A"], cell.robots["B"]
+    k = a.gain + b.gain
+    c = a.gain / a.integral_time + b.gain / b.integral_time
+    if k <= 0.0 or k * cell.sample_time >= 1.0:
+        return math.inf
+    disc = k * k - 4.0 * c
+    sigma = k / 2.0 if disc < 0.0 else (k - math.sqrt(disc)) / 2.0
+    if sigma <= 0.0:
+        return math.inf
+    return math.log(MAX_STATION_MM / DISTANCE_SETTLED_MM) / sigma
+
+
+def limits_bound_s(cell: Cell) -> tuple[float, tuple[str, int, str, float] | None]:
+    """The shortest program the joint limits allow (s), and what needs it: (robot, joint 1..4,
+    limit key, travel deg), or None where nothing moves or a pose is out of reach.
+
+    Every joint moves at least from its start to its goal value (the inverse kinematics of both
+    poses; JT1 and JT4 the shorter way round, whatever branch the repair takes), from rest to
+    rest under its velocity, acceleration and jerk limits: :func:`rest_to_rest_s`. The program
+    cannot be shorter; it is longer where the joints' peaks fall at different places.
+    """
+    from limits.kinematics import IKStatus, ik
+    from planner.frames import task2base
+
+    a, b = cell.robots["A"], cell.robots["B"]
+    line0 = b.start[:3] + cell.b_in_a - a.start[:3]
+    line1 = b.goal + cell.b_in_a - a.goal
+    turn = math.degrees(math.atan2(line1[1], line1[0]) - math.atan2(line0[1], line0[0]))
+    best, binding = 0.0, None
+    for name, r in cell.robots.items():
+        poses = np.array([r.start, [*r.goal, r.start[3] + turn]], dtype=np.float64)
+        joints, status = ik(r.model.links, task2base(r.task_in_base, poses), continuous=False)
+        if (status != IKStatus.OK).any():
+            continue
+        travel = np.abs(joints[1] - joints[0])
+        for j in (0, 3):  # the shorter way round
+            travel[j] = abs((joints[1, j] - joints[0, j] + 180.0) % 360.0 - 180.0)
+        lim = r.limits
+        jerk = lim.jerk if lim.jerk is not None else np.full(4, math.inf)
+        for j in range(4):
+            seconds, key = rest_to_rest_s(float(travel[j]), float(lim.velocity[j]), float(lim.acceleration[j]),
+                                          float(jerk[j]))
+            if seconds > best:
+                best, binding = seconds, (name, j + 1, key, float(travel[j]))
+    return best, binding
+
+
+def rest_to_rest_s(distance: float, velocity: float, acceleration: float, jerk: float) -> tuple[float, str]:
+    """The time-optimal rest-to-rest motion over ``distance`` (deg) under velocity, acceleration
+    and jerk limits (deg/s, deg/s^2, deg/s^3; jerk inf: none): its duration (s), and the limit
+    that sets it (the one reached: "velocity", else "acceleration", else "jerk").
+
+    Ramping to a peak speed v takes t(v) = v/a + a/j over d(v) = v t(v) / 2 where v >= a^2 / j
+    (a reached), else t(v) = 2 sqrt(v / j) over d(v) = v sqrt(v / j); the motion cruises at the
+    velocity limit where 2 d(velocity) <= distance, else it peaks at the v with 2 d(v) = distance
+    (found by bisection: d grows with v).
+    """
+    if distance <= 0.0:
+        return 0.0, "velocity"
+
+    def ramp(v: float) -> tuple[float, float]:
+        if v * jerk >= acceleration * acceleration:
+            t = v / acceleration + acceleration / jerk
+            return t, v * t / 2.0
+        t = 2.0 * math.sqrt(v / jerk)
+        return t, v * t / 2.0
+
+    t, d = ramp(velocity)
+    if 2.0 * d <= distance:
+        return 2.0 * t + (distance - 2.0 * d) / velocity, "velocity"
+    lo, hi = 0.0, velocity
+    for _ in range(_BISECTIONS):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if 2.0 * ramp(mid)[1] < distance else (lo, mid)
+    peak = hi
+    reached_acceleration = peak * jerk >= acceleration * acceleration
+    return 2.0 * ramp(peak)[0], "acceleration" if reached_acceleration or math.isinf(jerk) else "jerk"
+
+
+#: Bisection steps of rest_to_rest_s: 2^-60 of the velocity limit, far below round-off that matters.
+_BISECTIONS = 60
+
+
+def check_work(cell: Cell, files: bool = False) -> None:
+    """Raise :class:`CellError` when ``cell`` asks for more than the time and memory budget, for
+    a program longer than max_duration, or for a TCP step per sample the generator cannot
+    resolve (docs/input-bounds.md)."""
     reader = _Reader(cell.path)
     for name, r in cell.robots.items():
         if r.speed * cell.sample_time > MAX_STEP_PER_SAMPLE_MM:
@@ -694,23 +908,79 @@ def check_work(cell: Cell) -> None:
                 f"expected at most {MAX_STEP_PER_SAMPLE_MM:g} mm of TCP motion per sample, got "
                 f"{r.speed:g} mm/s * {cell.sample_time:g} s = {r.speed * cell.sample_time:g} mm; "
                 f"lower the speed to {MAX_STEP_PER_SAMPLE_MM / cell.sample_time:g} mm/s or less")
-    work = estimate_work(cell)
+    work = estimate_work(cell, files)
+    if work.limits_binding is not None and work.limits_s > cell.max_duration + 2 * cell.sample_time:
+        robot, joint, key, travel = work.limits_binding
+        raise reader.fail(
+            f"robots.{robot}.limits.{key}",
+            f"the joint limits alone make the program at least {work.limits_s:.1f} s long (robot {robot} JT{joint} "
+            f"moves at least {travel:.2f} deg from rest to rest at {_limit_text(cell, robot, joint)}), more than "
+            f"max_duration = {cell.max_duration:g} s; raise robots.{robot}.limits.{key} or max_duration")
     memory = memory_budget_bytes()
     if work.memory_bytes > memory or work.seconds > TIME_BUDGET_S:
         # the densified path costs motion time * speed / 1 mm whatever the sample time: the
         # fastest robot's speed is the key to change when it dominates
         fastest = max(cell.robots, key=lambda n: cell.robots[n].speed)
-        dense_rules = work.dense_points * BYTES_PER_DENSE_POINT > work.samples * BYTES_PER_SAMPLE
+        dense_rules = work.dense_points * BYTES_PER_DENSE_POINT > work.memory_bytes / 2
         dense = (f" and {work.dense_points:,} points of the repair path ({work.step_mm:g} mm per "
                  f"sample densified to 1 mm)" if work.dense_points else "")
         advice = (f"lower robot {fastest}'s speed" if dense_rules else "lower max_duration or raise sample_time")
+        rows = (f"{work.raw_rows:,} raw rows ({work.motion_s:.1f} s of motion) and {work.program_rows:,} program "
+                f"rows, at most {work.samples:,} samples (max_duration {cell.max_duration:g} s / sample_time "
+                f"{cell.sample_time:g} s)")
         raise reader.fail(
             f"robots.{fastest}.speed" if dense_rules else "max_duration",
-            f"the cell asks for {work.samples:,} samples (max_duration {cell.max_duration:g} s / sample_time "
-            f"{cell.sample_time:g} s){dense}: about {_bytes_text(work.memory_bytes)} and "
+            f"the cell asks for {rows}{dense}: about {_bytes_text(work.memory_bytes)} and "
             f"{work.seconds:.0f} s of work; expected at most {_bytes_text(memory)} (half of the "
             f"{_bytes_text(available_memory_bytes())} free to this process now, at most "
             f"{MEMORY_BUDGET_BYTES / 2**30:.0f} GB) and {TIME_BUDGET_S:g} s; {advice}")
+
+
+def check_program(cell: Cell, duration_s: float, what: str) -> None:
+    """Stop a run whose re-timed program (``what``: which bound, e.g. "the time-optimal
+    program") of ``duration_s`` seconds outgrows what its cell was admitted with: longer than
+    max_duration, or more rows than the memory budget holds now. Raises :class:`WorkExceeded`."""
+    reader = _Reader(cell.path)
+    if not math.isfinite(duration_s):
+        return  # no timing found: the timing's own failure reports it
+    if duration_s > cell.max_duration + 2 * cell.sample_time:
+        raise WorkExceeded(reader.fail(
+            "max_duration", f"{what} is {duration_s:.1f} s long, more than max_duration = {cell.max_duration:g} s "
+            f"(the estimate at validation was {estimate_work(cell).limits_s:.1f} s): raise the joint limits "
+            f"or max_duration").args[0])
+    rows = _rows(duration_s, cell.sample_time)
+    need = rows * BYTES_PER_ROW_HELD
+    memory = memory_budget_bytes()
+    if need > memory:
+        raise WorkExceeded(reader.fail(
+            "max_duration", f"{what} is {duration_s:.1f} s long, {rows:,} rows at {cell.sample_time:g} s: about "
+            f"{_bytes_text(need)}, more than the {_bytes_text(memory)} this run may still take (the estimate at "
+            f"validation was {estimate_work(cell).program_rows:,} rows); raise the joint limits or sample_time").args[0])
+
+
+def raw_rows_allowed(cell: Cell) -> int:
+    """Most rows the generator may make for ``cell`` before it is stopped: what the memory
+    budget holds now at BYTES_PER_ROW_HELD (a run within max_duration that fits never is)."""
+    return int(memory_budget_bytes() // BYTES_PER_ROW_HELD)
+
+
+def raw_run_outgrown(cell: Cell, rows: int) -> WorkExceeded:
+    """The error of a generator run stopped after ``rows`` rows without ending (see raw_rows_allowed)."""
+    work = estimate_work(cell)
+    return WorkExceeded(_Reader(cell.path).fail(
+        "max_duration", f"the generator ran {rows:,} rows ({rows * cell.sample_time:.1f} s) without ending, past its "
+        f"estimate of {work.raw_rows:,} rows ({work.motion_s:.1f} s of motion), and more would not fit the "
+        f"{_bytes_text(memory_budget_bytes())} this run may take (up to max_duration = {cell.max_duration:g} s "
+        f"needs about {_bytes_text(work.samples * BYTES_PER_ROW_HELD)}); lower max_duration or raise "
+        f"sample_time").args[0])
+
+
+def _limit_text(cell: Cell, robot: str, joint: int) -> str:
+    lim = cell.robots[robot].limits
+    parts = [f"{lim.velocity[joint - 1]:g} deg/s", f"{lim.acceleration[joint - 1]:g} deg/s^2"]
+    if lim.jerk is not None:
+        parts.append(f"{lim.jerk[joint - 1]:g} deg/s^3")
+    return ", ".join(parts)
 
 
 def _bytes_text(count: float) -> str:
@@ -770,7 +1040,13 @@ def parse_tool(raw: object, path: str, key: str) -> Tool | None:
         raise _Reader(path).fail(key, f"expected {expected}, got {_describe(raw)}")
     if len(raw) != 6:
         raise _Reader(path).fail(key, f"expected {expected}, got {len(raw)} values")
-    return Tool(tuple(_Reader(path).number(v, f"{key}[{i}]") for i, v in enumerate(raw)))
+    values = tuple(_Reader(path).number(v, f"{key}[{i}]") for i, v in enumerate(raw))
+    for i, v in enumerate(values):
+        limit, unit = (TOOL_OFFSET_MM, "mm") if i < 3 else (TOOL_ANGLE_DEG, "deg")
+        if abs(v) > limit:
+            raise _Reader(path).fail(f"{key}[{i}]", f"expected a number from {-limit:g} to {limit:g} {unit} "
+                                     f"({'xyzoat'[i]} of the TOOL), got {_shown_number(raw[i])}")
+    return Tool(values)
 
 
 def parse_payload(raw: object, path: str, key: str) -> Payload | None:
@@ -782,14 +1058,20 @@ def parse_payload(raw: object, path: str, key: str) -> Payload | None:
     for name in raw:
         if name not in PAYLOAD_KEYS:
             raise _Reader(path).fail(f"{key}.{_key_text(name)}", "unknown key" + _suggest(name, PAYLOAD_KEYS))
+    mass_range = f"a number > 0 kg and at most {MAX_PAYLOAD_KG:g} kg"
     if "mass" not in raw:
-        raise _Reader(path).fail(f"{key}.mass", "missing; expected a number > 0 kg")
+        raise _Reader(path).fail(f"{key}.mass", f"missing; expected {mass_range}")
     mass = _Reader(path).number(raw["mass"], f"{key}.mass")
-    if mass <= 0.0:
-        raise _Reader(path).fail(f"{key}.mass", f"expected a number > 0 kg, got {raw['mass']!r}")
+    if not 0.0 < mass <= MAX_PAYLOAD_KG:
+        raise _Reader(path).fail(f"{key}.mass", f"expected {mass_range}, got {_shown_number(raw['mass'])}")
     cog = raw.get("centre_of_gravity", [0.0, 0.0, 0.0])
     where = f"{key}.centre_of_gravity"
     if not isinstance(cog, list) or len(cog) != 3:
         got = f"{len(cog)} values" if isinstance(cog, list) else _describe(cog)
         raise _Reader(path).fail(where, f"expected a list of 3 numbers (x, y, z in mm, tool flange frame), got {got}")
-    return Payload(mass, tuple(_Reader(path).number(v, f"{where}[{i}]") for i, v in enumerate(cog)))
+    centre = tuple(_Reader(path).number(v, f"{where}[{i}]") for i, v in enumerate(cog))
+    for i, v in enumerate(centre):
+        if abs(v) > TOOL_OFFSET_MM:
+            raise _Reader(path).fail(f"{where}[{i}]", f"expected a number from {-TOOL_OFFSET_MM:g} to "
+                                     f"{TOOL_OFFSET_MM:g} mm, got {_shown_number(cog[i])}")
+    return Payload(mass, centre)

@@ -19,7 +19,7 @@ from limits.checks import (PairLimits, check_program, distance_violation, goal_v
                            reach_violations, sort_violations)
 from limits.clearance import clearance_violations
 from limits.tolerances import STEP_COUNT_SLACK
-from planner.cell import Cell
+from planner.cell import Cell, raw_rows_allowed, raw_run_outgrown
 from planner.frames import task2base
 from planner.generator import CoordinatedGenerator, motions_in_za, run_batch
 from planner.online import OnlineStepper
@@ -52,10 +52,13 @@ def generate_raw(cell: Cell, progress: Progress | None = None, *, online: bool =
     a, b = gen.a, gen.b
     rows = array("d", (a[0], a[1], a[2], gen.gamma_a, b[0], b[1], b[2], gen.gamma_b, 0.0))
     steps = max_steps(cell)
+    most = raw_rows_allowed(cell)  # a run that outgrows the memory budget is stopped (exit 2)
     next_report = time.monotonic() + PROGRESS_PERIOD_S
     diverged_at = None
     diverged = gen.l0  # a distance change as large as the object itself: the corrector blew up
     while not gen.done and gen.k < steps:
+        if gen.k > most:
+            raise raw_run_outgrown(cell, gen.k)
         # the batch form in chunks of CLOCK_MASK_BATCH + 1 cycles: one look at the clock a chunk
         if run_batch(gen, min(CLOCK_MASK_BATCH + 1, steps - gen.k), diverged, rows):
             diverged_at = gen.t
@@ -98,10 +101,13 @@ def _raw_online(cell: Cell, progress: Progress | None) -> RawRun:
     # period is millions of rows.
     rows_j, rows_p, rows_d = array("d", joints), array("d", pose_a + pose_b), array("d", [0.0])
     steps = max_steps(cell)
+    most = raw_rows_allowed(cell)
     next_report = time.monotonic() + PROGRESS_PERIOD_S
     done = stepper.gen.done
     diverged = stepper.gen.l0
     while not done and stepper.gen.k < steps:
+        if stepper.gen.k > most:
+            raise raw_run_outgrown(cell, stepper.gen.k)
         c = stepper.cycle()
         if not abs(c.distance_change) < diverged:  # not written (it may hold NaN), so not checked
             tcp = np.frombuffer(rows_p).reshape(-1, 8).copy()

@@ -37,7 +37,7 @@ import numpy as np
 from limits.checks import PairLimits, Violation
 from limits.clearance import clearance_violations
 from limits.kinematics import IKStatus
-from planner.cell import Cell
+from planner.cell import Cell, check_program
 from planner.pair import joints_of_path, program_of_joints
 from planner.repair.branches import choose_branches
 from planner.repair.pace import binding_of, pace_cap, raw_speeds
@@ -192,6 +192,7 @@ def _timed(cell: Cell, raw: RawRun, warnings, repairs: list[Repair], joints: np.
     shared = retime_mod.path_interpolant(joints, grid)
     optimal = retime_mod.optimal_duration(joints, grid, limits.velocity, limits.acceleration, pace=pace,
                                           path=shared)
+    check_program(cell, optimal, "the time-optimal program of this path")  # no program is shorter
     last: list[Violation] = []
     failure = ""
     for scale in LIMIT_SCALES:
@@ -208,6 +209,7 @@ def _timed(cell: Cell, raw: RawRun, warnings, repairs: list[Repair], joints: np.
             if timed.status == Status.INFEASIBLE:  # no timing of this path exists: tighter limits won't help
                 break
             continue
+        check_program(cell, timed.duration_s, "the re-timed program")  # before it is checked and written
         program = program_of_joints(cell, timed.joints_deg)
         last = verify_program(cell, program)
         geometric = [v for v in last if v.kind not in TIMING_KINDS]

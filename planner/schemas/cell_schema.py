@@ -67,9 +67,8 @@ def _number(name: str) -> dict:
 def _vector(name: str, kind: str) -> dict:
     counts = [int(n) for n in kind.split(":")[1].split("|")]
     bound, angle_bound = c._VECTOR_BOUNDS[name]
-    low = 0.0 if name in c._RATE_KEYS else -bound
-    element = {"type": "number", "maximum": bound}
-    element["exclusiveMinimum" if name in c._RATE_KEYS else "minimum"] = low
+    low = c.RATE_MINIMUMS[name] if name in c._RATE_KEYS else -bound
+    element = {"type": "number", "minimum": low, "maximum": bound}
     out: dict = {"type": "array", "minItems": min(counts), "maxItems": max(counts),
                  "description": c._UNITS[name]}
     if angle_bound is None:
@@ -124,12 +123,15 @@ def cell_schema() -> dict:
     """The JSON Schema (draft-07: the draft Taplo and the common validators all read) of a cell
     file's data model (the parsed TOML)."""
     limits = _table(c._LIMITS, (), {})
-    tool = {"type": "array", "items": {"type": "number"}, "minItems": 6, "maxItems": 6,
-            "description": _MEANING["tool"]}
+    offset = {"type": "number", "minimum": -c.TOOL_OFFSET_MM, "maximum": c.TOOL_OFFSET_MM}
+    angle = {"type": "number", "minimum": -c.TOOL_ANGLE_DEG, "maximum": c.TOOL_ANGLE_DEG}
+    tool = {"type": "array", "items": [offset] * 3 + [angle] * 3, "additionalItems": False, "minItems": 6,
+            "maxItems": 6, "description": _MEANING["tool"]}
     payload = {"type": "object", "description": _MEANING["payload"], "additionalProperties": False,
                "required": ["mass"],
-               "properties": {"mass": {"type": "number", "exclusiveMinimum": 0, "description": "kg"},
-                              "centre_of_gravity": {"type": "array", "items": {"type": "number"},
+               "properties": {"mass": {"type": "number", "exclusiveMinimum": 0, "maximum": c.MAX_PAYLOAD_KG,
+                                       "description": "kg"},
+                              "centre_of_gravity": {"type": "array", "items": offset,
                                                     "minItems": 3, "maxItems": 3, "default": [0.0, 0.0, 0.0],
                                                     "description": "x, y, z in mm, tool flange frame"}}}
     size = {"type": "number", "exclusiveMinimum": 0, "maximum": c.MAX_STATION_MM, "description": "mm"}

@@ -17,7 +17,8 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from limits.models import LIMIT_KEYS, MODELS, SOURCE_CELL
-from planner.cell import MIN_START_DISTANCE_MM, Cell, CellError, RobotTask, load_cell, parse_cell
+from planner.cell import (MIN_START_DISTANCE_MM, RATE_MINIMUMS, Cell, CellError, RobotTask, check_work, load_cell,
+                          parse_cell)
 
 ROOT = Path(__file__).resolve().parents[2]
 BAD = ROOT / "tests" / "fixtures" / "bad"
@@ -279,7 +280,7 @@ def limits_tables(draw):
         out["position_max"] = [draw(st.floats(float(lo) + 1e-3, 720)) for lo in DEFAULTS.position_min]
     for key in ("velocity", "acceleration", "jerk"):
         if key in keys:
-            out[key] = draw(vec(4, 0.0, 1e6, lo_open=True))
+            out[key] = draw(vec(4, RATE_MINIMUMS[key], 1e6))
     return out
 
 
@@ -498,15 +499,70 @@ def test_a_non_utf8_file_name_gives_an_escaped_default_name(tmp_path):
 
 
 def test_work_estimate_by_hand():
-    from planner.cell import estimate_work
+    from planner.cell import BYTES_PER_ROW_HELD, BYTES_PER_ROW_WRITTEN, estimate_work, settling_bound_s
 
-    doc = _slow_doc()  # 0.01 s, max_duration 600 s (default), both 20 mm at 5 mm/s
-    work = estimate_work(parse_cell(doc, "cell.toml", "cell"))
-    assert (work.samples, work.dense_points) == (60001, 0)  # 600 / 0.01 + 1; 0.05 mm steps: no densify
+    doc = _slow_doc()  # 0.01 s, max_duration 600 s (default), both 20 mm at 5 mm/s side by side
+    cell = parse_cell(doc, "cell.toml", "cell")
+    # the corrector: K = 40 1/s, c = 2 * 20 / 0.2 = 200 1/s^2; roots of s^2 + 40 s + 200: sigma =
+    # (40 - sqrt(1600 - 800)) / 2 = 5.858 1/s; ln(1e4 mm / 0.01 mm) / sigma = 2.358 s
+    sigma = (40.0 - math.sqrt(800.0)) / 2.0
+    assert settling_bound_s(cell) == pytest.approx(math.log(1e6) / sigma, rel=1e-12)
+    work = estimate_work(cell)
+    # both TCPs move together (the line keeps its length): 20 mm / 5 mm/s = 4 s, plus settling
+    assert work.motion_s == pytest.approx(4.0 + math.log(1e6) / sigma, abs=0.02)
+    assert work.raw_rows == math.floor(work.motion_s / 0.01 + 1e-9) + 1
+    assert work.program_rows == math.floor(1.05 * work.motion_s / 0.01 + 1e-9) + 1  # the pace binds
+    assert work.samples == 60001 and work.dense_points == 0  # 0.05 mm steps: no densified path
+    assert work.memory_bytes == (work.raw_rows + work.program_rows) * BYTES_PER_ROW_HELD
+    with_files = estimate_work(cell, files=True)
+    assert with_files.memory_bytes == work.memory_bytes + work.program_rows * BYTES_PER_ROW_WRITTEN
     doc["robots"]["A"]["speed"] = 1000.0  # 10 mm per sample: the repair path is 10 times denser
     work = estimate_work(parse_cell(doc, "cell.toml", "cell"))
-    # the motion lasts as long as B's: 20 mm / 5 mm/s = 4 s = 400 samples (+1), times 10
-    assert (work.samples, work.dense_points, work.step_mm) == (60001, 4010, 10.0)
+    # B's line takes 20 mm / 5 mm/s = 4 s = 400 samples (+1), times 10
+    assert (work.dense_points, work.step_mm) == (4010, 10.0)
+
+
+@pytest.mark.parametrize("distance, v, a, j, expected, key", [
+    (100.0, 10.0, 5.0, math.inf, 100.0 / 10.0 + 10.0 / 5.0, "velocity"),  # cruise: D/v + v/a
+    (10.0, 10.0, 5.0, math.inf, 2.0 * math.sqrt(10.0 / 5.0), "acceleration"),  # triangle: 2 sqrt(D/a)
+    (1.0, 100.0, 1e8, 1.0, (32.0 * 1.0 / 1.0) ** (1 / 3), "jerk"),  # jerk alone: (32 D / J)^(1/3)
+    # all three: ramp to v = 10 at a = 5, J = 50: t = v/a + a/J = 2.1 s over v t / 2 = 10.5 deg each
+    (100.0, 10.0, 5.0, 50.0, 2 * 2.1 + (100.0 - 21.0) / 10.0, "velocity"),
+])
+def test_rest_to_rest_time_by_hand(distance, v, a, j, expected, key):
+    from planner.cell import rest_to_rest_s
+
+    seconds, binding = rest_to_rest_s(distance, v, a, j)
+    assert seconds == pytest.approx(expected, rel=1e-9) and binding == key
+
+
+def test_a_program_the_limits_make_longer_than_max_duration_is_refused():
+    # velocity 0.1 deg/s on every joint of both robots of the paper cell, max_duration 30 s: by
+    # hand B.JT4 turns 122.5 deg (the TCP line turns 73.7 deg, JT1 of B 48.7 deg the other way):
+    # 122.5 / 0.1 = 1225 s at least, far over 30 s
+    data = _paper_data()
+    data["max_duration"] = 30.0
+    for name in "AB":
+        data["robots"][name]["limits"] = {"velocity": [0.1, 0.1, 0.1, 0.1]}
+    with pytest.raises(CellError) as info:
+        check_work(parse_cell(data, "c.toml", "c"))
+    message = str(info.value)
+    assert message.startswith("c.toml: robots.B.limits.velocity: the joint limits alone make the program at least 122")
+    assert "robot B JT4 moves at least 122." in message and "more than max_duration = 30 s" in message
+
+
+def test_the_paper_cell_at_a_tenth_of_a_millisecond_and_a_fifth_of_its_speeds_is_admitted():
+    # 1.16 M raw rows when run (README Performance: 0.66 GB for check); refused before as 14 GB
+    from planner.cell import estimate_work
+
+    data = _paper_data()
+    data["sample_time"] = 1e-4
+    data["robots"]["A"]["speed"], data["robots"]["B"]["speed"] = 2.0, 40.0
+    cell = parse_cell(data, "c.toml", "c")
+    work = estimate_work(cell)
+    assert 1.1e6 < work.raw_rows < 1.3e6  # the rigid pair's motion: 116.4 s when run
+    assert work.memory_bytes < 1.0 * 2**30
+    assert estimate_work(cell, files=True).memory_bytes < 4.0 * 2**30
 
 
 def test_a_speed_too_coarse_for_the_sample_time_is_refused(tmp_path):
@@ -522,15 +578,18 @@ def test_a_speed_too_coarse_for_the_sample_time_is_refused(tmp_path):
 
 
 def test_work_over_the_budget_names_the_keys_and_the_numbers(tmp_path):
-    # 900 s at 1e-4 s: 9,000,001 samples at 2.5 KB each = 21.0 GiB, over any budget (at most 4 GiB)
+    # both robots at 0.02 mm/s over 20 mm at 1e-4 s: a 1000 s motion, longer than max_duration
+    # 900 s: 9,000,001 raw rows and as many program rows at 350 B each = 5.9 GiB, over any budget
     path = tmp_path / "long.toml"
     path.write_text(SLOW.read_text(encoding="utf-8").replace(
-        "sample_time = 0.01", "sample_time = 0.0001\nmax_duration = 900.0"), encoding="utf-8")
+        "sample_time = 0.01", "sample_time = 0.0001\nmax_duration = 900.0").replace("speed = 5.0", "speed = 0.02"),
+        encoding="utf-8")
     with pytest.raises(CellError) as info:
         load_cell(path)
     message = str(info.value)
-    assert ": max_duration: the cell asks for 9,000,001 samples (max_duration 900 s / sample_time 0.0001 s)" in message
-    assert "21.0 GB" in message and "expected at most" in message  # 9,000,001 * 2500 B / 2**30
+    assert ": max_duration: the cell asks for 9,000,001 raw rows (900.0 s of motion) and 9,000,001 program rows" in message
+    assert "(max_duration 900 s / sample_time 0.0001 s)" in message
+    assert "5.9 GB" in message and "expected at most" in message  # 18,000,002 * 350 B / 2**30
 
 
 # --- goals that change the object's length -----------------------------------------------------
