@@ -62,10 +62,24 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+#: Address space a run needs before any cell is read (bytes): the interpreter, numpy with one
+#: BLAS thread, the planner and its lazy imports (scipy, casadi) with the paper cell's plan:
+#: VmPeak 148 MB measured; a limit below this cannot plan any cell.
+STARTUP_ADDRESS_SPACE_BYTES = 160 * 2**20
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    from planner.cell import CellError
-    from planner.export import OutputFolderError
+    short = _startup_memory_short()
+    if short:
+        print(f"error: {_inputs_named(args)}not enough memory for this cell ({short}); raise the "
+              f"limit (ulimit -v) or free memory", file=sys.stderr)
+        return EXIT_INPUT
+    try:
+        from planner.cell import CellError
+        from planner.export import OutputFolderError
+    except (ImportError, MemoryError) as exc:
+        return _out_of_memory(args, exc)
 
     try:
         if args.command == "check":
@@ -83,6 +97,12 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted; nothing was written", file=sys.stderr)
         return 130
+    except MemoryError as exc:
+        return _out_of_memory(args, exc)
+    except ImportError as exc:  # a library that cannot be mapped under a memory limit
+        if not _address_space_limited():
+            raise
+        return _out_of_memory(args, exc)
     except Exception as exc:  # a bug: one line, and a way to get the traceback
         if args.traceback:
             import traceback
@@ -92,6 +112,57 @@ def main(argv: list[str] | None = None) -> int:
             print(f"internal error ({type(exc).__name__}: {exc}); please report it with the cell file "
                   f"(run again with --traceback for the details)", file=sys.stderr)
         return EXIT_BUG
+
+
+def _address_space_limited() -> bool:
+    import resource
+
+    limit = resource.getrlimit(resource.RLIMIT_AS)[0]
+    return limit != resource.RLIM_INFINITY and limit >= 0
+
+
+def _startup_memory_short() -> str | None:
+    """Under an address-space limit (ulimit -v): one BLAS thread (a BLAS sized for every core
+    reserves tens of MB per thread when numpy loads, and exits the process where it cannot),
+    and what is short when the limit cannot hold the planner at all; else None."""
+    import os
+    import resource
+
+    limit = resource.getrlimit(resource.RLIMIT_AS)[0]
+    if limit == resource.RLIM_INFINITY or limit < 0:
+        return None
+    for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(name, "1")
+    if limit >= STARTUP_ADDRESS_SPACE_BYTES:
+        return None
+    return (f"about {STARTUP_ADDRESS_SPACE_BYTES / 2**20:.0f} MB of address space needed to load the planner "
+            f"and its libraries, {limit / 2**20:.0f} MB available under the address-space limit")
+
+
+def _inputs_named(args) -> str:
+    """The input files of the command, as a message's prefix ("cell.toml: ")."""
+    paths = getattr(args, "cells", None) or [getattr(args, "cell", None) or getattr(args, "sweep", None)]
+    shown = ", ".join(str(p) for p in paths if p)
+    return f"{shown}: " if shown else ""
+
+
+def _out_of_memory(args, exc: BaseException) -> int:
+    """A MemoryError (or a library that could not be loaded under a memory limit): exit 2 with
+    what the cell needs by its work estimate and what this process may still take."""
+    needed = available = "unknown"
+    try:
+        from planner.cell import _bytes_text, available_memory_bytes, estimate_work, load_cell
+
+        available = _bytes_text(available_memory_bytes())
+        path = (getattr(args, "cells", None) or [getattr(args, "cell", None)])[0]
+        if path:
+            needed = "about " + _bytes_text(estimate_work(load_cell(path), args.command == "plan").memory_bytes)
+    except BaseException:  # nothing more can be said: the figures stay "unknown"
+        pass
+    what = f"; {type(exc).__name__}: {str(exc)[:120]}" if isinstance(exc, ImportError) else ""
+    print(f"error: {_inputs_named(args)}not enough memory for this cell ({needed} needed, {available} "
+          f"available{what}); raise the limit (ulimit -v) or free memory", file=sys.stderr)
+    return EXIT_INPUT
 
 
 def _emit_json_error(args, message: str) -> None:

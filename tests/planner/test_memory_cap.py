@@ -17,7 +17,7 @@ import time
 
 import pytest
 
-from planner.cell import BYTES_PER_SAMPLE
+from planner.cell import BYTES_PER_ROW_HELD
 from tests.helpers import PAPER_CELL, ROOT
 
 #: The address-space limit of the limited runs: room for the interpreter, numpy and the paper
@@ -66,19 +66,21 @@ def test_speeds_in_the_paper_cell_are_what_the_cell_builder_replaces():
 
 @pytest.mark.slow
 def test_a_cell_that_would_not_fit_is_exit_2_at_validation(tmp_path):
-    # 0.1 ms and speeds / 2: about 465 000 raw rows of some 2 kB each at the peak, about 1 GB,
-    # more than the whole limit; 50 s of max_duration: 500 001 samples, 1.2 GB estimated
-    big = _cell(tmp_path, "big", 1e-4, 50.0, slow_down=2.0)
-    work_gb = 500_001 * BYTES_PER_SAMPLE / 2**30
-    assert work_gb * 2**30 > LIMIT_BYTES  # by hand: it cannot fit under the limit
+    # 0.1 ms and speeds / 4: a motion of about 93 s (4 x the paper's 23.3 s), about 0.95 M raw
+    # rows and as many program rows at BYTES_PER_ROW_HELD each: some 650 MB, more than half of
+    # what the 768 MB limit leaves
+    big = _cell(tmp_path, "big", 1e-4, 100.0, slow_down=4.0)
     done, seconds = _check(big, LIMIT_BYTES)
     assert done.returncode == 2, done.stderr[-2000:]
     assert done.stdout == ""  # no partial report
     message = done.stderr.strip()
     assert len(message.splitlines()) == 1 and "Traceback" not in message
-    assert str(big) in message and ": max_duration:" in message
-    assert "sample_time 0.0001 s" in message and "max_duration 50 s" in message
-    assert f"about {work_gb:.1f} GB" in message
+    assert str(big) in message and ": max_duration: the cell asks for " in message
+    assert "sample_time 0.0001 s" in message and "max_duration 100 s" in message
+    raw = int(message.split("the cell asks for ")[1].split(" raw rows")[0].replace(",", ""))
+    program = int(message.split(" program rows")[0].rsplit(" ", 1)[1].replace(",", ""))
+    assert 0.9e6 < raw < 1.0e6 and 0.9e6 < program <= 1_000_001  # 93 s of motion, at most 100 s
+    assert f"about {(raw + program) * BYTES_PER_ROW_HELD / 2**20:.0f} MB" in message
     # what is available: half of what the limit leaves, in MB (under 1 GB)
     available = message.split("free to this process now")[0].rsplit("half of the ", 1)[1].strip()
     assert available.endswith(" MB") and 0 < float(available[:-3]) < LIMIT_BYTES / 2**20
@@ -125,8 +127,43 @@ def test_the_estimate_is_not_below_the_measured_peak(tmp_path):
     assert done.returncode == 0, done.stderr[-2000:]
     m = json.loads(done.stdout)
     assert m["go"] and 0.95 * 240_001 < m["rows"] <= 240_001
-    assert m["estimate"] == 240_001 * BYTES_PER_SAMPLE  # no densified path at 0.02 mm a sample
+    # the motion is estimated at 25.8 s, capped at max_duration: 240 001 raw and program rows, no
+    # densified path at 0.02 mm a sample
+    assert m["estimate"] == 2 * 240_001 * BYTES_PER_ROW_HELD
     assert m["estimate"] >= m["address_space_growth"], m
     assert m["estimate"] >= m["resident_growth"], m
     # and per row, without the slack of max_duration over the motion
-    assert BYTES_PER_SAMPLE * m["rows"] >= m["address_space_growth"], m
+    assert 2 * BYTES_PER_ROW_HELD * m["rows"] >= m["address_space_growth"], m
+
+
+# --- not enough memory: exit 2 with what is needed and what is there, never exit 1 or 3 ---------
+
+
+@pytest.mark.parametrize("limit_mb", [60, 100, 150])
+def test_a_limit_too_small_to_load_the_planner_is_exit_2(limit_mb):
+    # below cli.STARTUP_ADDRESS_SPACE_BYTES (160 MB): before, numpy's BLAS exited the process
+    # with status 1 ("OpenBLAS error: Memory allocation still failed") or a MemoryError was exit 3
+    done = subprocess.run([sys.executable, "cli.py", "check", "--quiet", str(PAPER_CELL)], cwd=ROOT,
+                          capture_output=True, text=True, timeout=60, preexec_fn=_limited(limit_mb * 2**20))
+    assert done.returncode == 2, done.stderr[-2000:]
+    message = done.stderr.strip()
+    assert len(message.splitlines()) == 1 and "Traceback" not in message
+    assert message.startswith(f"error: {PAPER_CELL}: not enough memory for this cell (about 160 MB")
+    assert f", {limit_mb - 1} MB available" in message or f", {limit_mb} MB available" in message
+
+
+@pytest.mark.parametrize("raised", [MemoryError(), ImportError("libgfortran.so.5: failed to map segment from shared object")])
+def test_running_out_of_memory_during_a_run_is_exit_2_with_the_figures(monkeypatch, capsys, raised):
+    import cli
+    import planner.pipeline
+
+    def plan(*args, **kwargs):
+        raise raised
+
+    monkeypatch.setattr(planner.pipeline, "plan", plan)
+    monkeypatch.setattr(cli, "_address_space_limited", lambda: True)
+    assert cli.main(["check", "--quiet", str(PAPER_CELL)]) == 2
+    message = capsys.readouterr().err.strip()
+    assert len(message.splitlines()) == 1, message
+    assert message.startswith(f"error: {PAPER_CELL}: not enough memory for this cell (about ")
+    assert " needed, " in message and " available" in message and "raise the limit" in message
