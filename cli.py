@@ -258,6 +258,7 @@ def _plan(args) -> int:
 
     if not args.out.strip():
         raise InputError("--out: expected a folder name, got an empty one")
+    _check_path_length(args.out, "--out")
     out = Path(args.out)
     cell = load_cell(args.cell, files=True)  # the work estimate counts the files written
     check_output_folder(out, force=args.force)  # before the work; again when writing
@@ -269,6 +270,29 @@ def _plan(args) -> int:
         last += " (NO-GO: the report and plots only; no program.csv and no AS programs)"
     _emit(to_text(p) + "\n" + last)
     return EXIT_GO if p.go else EXIT_NO_GO
+
+
+#: The operating system's bounds on a path (bytes, as Linux's PATH_MAX and NAME_MAX): a longer
+#: path or name cannot be opened at all (ENAMETOOLONG).
+PATH_MAX_BYTES, NAME_MAX_BYTES = 4095, 255
+
+
+def _check_path_length(path: str, option: str) -> None:
+    """An InputError naming ``option`` and the path where it, or one of its names, is longer than
+    the operating system allows (the folder's hidden siblings are named within the same bound)."""
+    import os
+
+    from planner.cell import shown_text
+
+    raw = os.fsencode(path)
+    if len(raw) > PATH_MAX_BYTES:
+        raise InputError(f"{option}: {shown_text(path)}: the path is {len(raw):,} bytes long; expected at most "
+                         f"{PATH_MAX_BYTES:,} bytes (the operating system's limit)")
+    longest = max(raw.split(b"/"), key=len)
+    if len(longest) > NAME_MAX_BYTES:
+        raise InputError(f"{option}: {shown_text(path)}: a name in the path is {len(longest):,} bytes long "
+                         f"({shown_text(os.fsdecode(longest), 30)}); expected at most {NAME_MAX_BYTES} bytes per "
+                         f"folder or file name (the operating system's limit)")
 
 
 def _verify(args) -> int:

@@ -156,7 +156,7 @@ _RANGES = {  # key -> (low, high, low inclusive, what it means); why: docs/input
     "max_duration": (0.0, math.inf, False, "s"),  # bounded by MAX_SAMPLES * sample_time
     "speed": (0.0, 1e4, False, "mm/s"),
     "gain": (0.0, 1e4, True, "1/s"),
-    "integral_time": (0.0, 1e6, False, "s"),
+    "integral_time": (1e-4, 1e6, True, "s"),  # from the shortest sample period: k / T stays finite
     "clearance": (0.0, MAX_STATION_MM, True, "mm"),
 }
 #: Largest |value| of each vector's elements: positions (mm) within a 100 m cell, angles within

@@ -293,7 +293,7 @@ def robot_tables(draw):
         "goal": draw(st.one_of(vec(3, -2000, 2000), vec(4, -2000, 2000))),
         "speed": draw(number(0.0, 1e4, lo_open=True)),
         "gain": draw(number(0.0, 1e4)),
-        "integral_time": draw(number(0.0, 1e3, lo_open=True)),
+        "integral_time": draw(number(1e-4, 1e3)),
     }
     if draw(st.booleans()):
         robot["limits"] = draw(limits_tables())
@@ -399,7 +399,7 @@ def _slow_doc() -> dict:
     (("robots", "A", "goal", 2), 1e155, "robots.A.goal[2]: expected a number from -50000 to 50000 mm"),
     (("robots", "B", "speed"), 10000.5, "robots.B.speed: expected a number > 0 mm/s and at most 10000 mm/s"),
     (("robots", "A", "gain"), 1e5, "robots.A.gain: expected a number from 0 to 10000 1/s"),
-    (("robots", "A", "integral_time"), 2e6, "robots.A.integral_time: expected a number > 0 s and at most 1e+06 s"),
+    (("robots", "A", "integral_time"), 2e6, "robots.A.integral_time: expected a number from 0.0001 to 1e+06 s"),
     (("distance_tolerance",), 1e4 * 1.0001, "distance_tolerance: expected a number > 0 mm and at most 10000 mm"),
 ])
 def test_a_value_beyond_its_physical_range_names_key_and_range(where, value, fragment):

@@ -23,6 +23,7 @@ CODE_ONLY = {
     "max_duration_too_many_samples.toml", "max_duration_just_over.toml",  # max_duration / sample_time
     "max_duration_over_budget.toml", "speed_dense_repair_path.toml",  # the work estimate
     "speed_step_too_coarse.toml",  # speed * sample_time
+    "velocity_limits_program_too_long.toml",  # the limits' shortest program against max_duration
     "position_max_below_default_min.toml", "position_range_inverted.toml",  # min < max, with defaults
     "start_tcps_coincide.toml",  # two robots' starts with frames.b_in_a
     "goals_change_length.toml",  # the goals' distance against the starts'
