@@ -35,13 +35,13 @@ MAX_CELL_BYTES = 1_000_000
 MAX_NAME_CHARS, MAX_MODEL_CHARS = 200, 64
 #: Longest value echoed in a message (characters): a 1 MB string must not give a 1 MB line.
 ECHO_CHARS = 60
-#: Memory per row, bytes, measured as the address-space growth from validation on (VmPeak;
+#: Memory per row, bytes, measured as the growth from validation on (VmPeak and peak RSS;
 #: docs/input-bounds.md, tests/planner/test_memory_cap.py): what a run holds per row of the raw
 #: motion and of the program (the generator's rows, IK, checks, the repair's path and timing:
-#: 193..282 B measured), and what writing the files adds per row of the longer of the two
-#: (raw.csv, program.csv, the AS programs and the plots: 1.5..2.0 KB measured), each with a
-#: margin; and a point of the densified repair path.
-BYTES_PER_ROW_HELD, BYTES_PER_ROW_WRITTEN, BYTES_PER_DENSE_POINT = 350, 2_100, 8_000
+#: 193..282 B of address space and up to 413 B resident measured), what writing the files adds
+#: per row of the longer of the two (raw.csv, program.csv, the AS programs and the plots:
+#: 1.5..2.0 KB measured), each with a margin; and a point of the densified repair path.
+BYTES_PER_ROW_HELD, BYTES_PER_ROW_WRITTEN, BYTES_PER_DENSE_POINT = 450, 2_100, 8_000
 #: The estimated program is the longer of the joint limits' shortest program times
 #: PROGRAM_LIMITS_SLACK (one joint at a time, it is short of the program where the joints' peaks
 #: fall at different places: 1.2 times on the paper cell at 1 deg/s) and the raw motion times

@@ -579,7 +579,7 @@ def test_a_speed_too_coarse_for_the_sample_time_is_refused(tmp_path):
 
 def test_work_over_the_budget_names_the_keys_and_the_numbers(tmp_path):
     # both robots at 0.02 mm/s over 20 mm at 1e-4 s: a 1000 s motion, longer than max_duration
-    # 900 s: 9,000,001 raw rows and as many program rows at 350 B each = 5.9 GiB, over any budget
+    # 900 s: 9,000,001 raw rows and as many program rows at 450 B each = 7.5 GiB, over any budget
     path = tmp_path / "long.toml"
     path.write_text(SLOW.read_text(encoding="utf-8").replace(
         "sample_time = 0.01", "sample_time = 0.0001\nmax_duration = 900.0").replace("speed = 5.0", "speed = 0.02"),
@@ -589,7 +589,7 @@ def test_work_over_the_budget_names_the_keys_and_the_numbers(tmp_path):
     message = str(info.value)
     assert ": max_duration: the cell asks for 9,000,001 raw rows (900.0 s of motion) and 9,000,001 program rows" in message
     assert "(max_duration 900 s / sample_time 0.0001 s)" in message
-    assert "5.9 GB" in message and "expected at most" in message  # 18,000,002 * 350 B / 2**30
+    assert "7.5 GB" in message and "expected at most" in message  # 18,000,002 * 450 B / 2**30
 
 
 # --- goals that change the object's length -----------------------------------------------------
@@ -616,3 +616,50 @@ def test_goals_within_the_distance_tolerance_are_accepted():
     data["distance_tolerance"] = 1.5
     with pytest.raises(CellError, match=r"robots\.B\.goal: .* by \+1\.601 mm"):
         parse_cell(data, "c.toml", "c")
+
+
+# --- a run that outgrows its estimate is stopped (exit 2), and --out within the OS's bounds ------
+
+
+def test_a_program_longer_than_max_duration_is_stopped_naming_max_duration():
+    from planner.cell import WorkExceeded, check_program
+
+    cell = parse_cell(_slow_doc(), "cell.toml", "cell")  # max_duration 600 s (default)
+    check_program(cell, 600.0, "the re-timed program")  # at the cap: fine
+    with pytest.raises(WorkExceeded) as info:
+        check_program(cell, 600.03, "the re-timed program")  # 3 periods over
+    assert str(info.value).startswith("cell.toml: max_duration: the re-timed program is 600.0 s long, more than "
+                                      "max_duration = 600 s")
+
+
+def test_a_generator_run_past_the_memory_budget_is_stopped(monkeypatch):
+    import planner.raw
+    from planner.cell import WorkExceeded
+
+    doc = _slow_doc()
+    doc["sample_time"] = 1e-4  # 4 s: 40 001 rows when run
+    cell = parse_cell(doc, "cell.toml", "cell")
+    monkeypatch.setattr(planner.raw, "raw_rows_allowed", lambda cell: 5000)  # a budget of 5000 rows
+    with pytest.raises(WorkExceeded) as info:
+        planner.raw.generate_raw(cell)
+    message = str(info.value)
+    # the batch loop looks every 4096 steps: at 4096 rows it is within, at 8192 past the budget
+    assert message.startswith("cell.toml: max_duration: the generator ran 8,192 rows (0.8 s) without ending, "
+                              "past its estimate of "), message
+    monkeypatch.setattr(planner.raw, "raw_rows_allowed", lambda cell: 50_000)
+    assert planner.raw.generate_raw(cell).reached
+
+
+@pytest.mark.parametrize("out, fragment", [
+    ("o" * 256, "a name in the path is 256 bytes long"),
+    ("/".join(["d" * 200] * 21), "the path is 4,220 bytes long; expected at most 4,095 bytes"),
+    ("x/" + "é" * 128, "a name in the path is 256 bytes long"),  # bytes, not characters
+])
+def test_an_out_path_beyond_the_operating_systems_bounds_is_named(tmp_path, monkeypatch, capsys, out, fragment):
+    import cli
+
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(["plan", str(SLOW), "--out", out, "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: --out: ") and fragment in err and len(err) < 400, err
+    assert list(tmp_path.iterdir()) == []  # nothing made
