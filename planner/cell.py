@@ -757,45 +757,48 @@ def rigid_motion_s(cell: Cell) -> float:
     most four times that; inf where the pair has not arrived by then (the generator then runs
     to max_duration). No gain on either robot: each follows its own line."""
     a, b = cell.robots["A"], cell.robots["B"]
-    pa, pb = [float(v) for v in a.start[:3]], [float(v) + float(o) for v, o in zip(b.start[:3], cell.b_in_a)]
-    ga, gb = [float(v) for v in a.goal], [float(v) + float(o) for v, o in zip(b.goal, cell.b_in_a)]
+    ax, ay, az = (float(v) for v in a.start[:3])
+    bx, by, bz = (float(v) + float(o) for v, o in zip(b.start[:3], cell.b_in_a))
+    gax, gay, gaz = (float(v) for v in a.goal)
+    gbx, gby, gbz = (float(v) + float(o) for v, o in zip(b.goal, cell.b_in_a))
+    va, vb = a.speed, b.speed
     k = a.gain + b.gain
     share = a.gain / k if k > 0.0 else None
-    l0 = math.dist(pa, pb)
-    longest = max(math.dist(pa, ga) / a.speed, math.dist(pb, gb) / b.speed)
+    l0 = math.dist((ax, ay, az), (bx, by, bz))
+    longest = max(math.dist((ax, ay, az), (gax, gay, gaz)) / va, math.dist((bx, by, bz), (gbx, gby, gbz)) / vb)
     if longest <= 0.0:
         return 0.0
     h = longest / _RIGID_STEPS
     for step in range(4 * _RIGID_STEPS):
-        va, ea = _toward(pa, ga, a.speed, h)
-        vb, eb = _toward(pb, gb, b.speed, h)
-        if ea <= GOAL_REACHED_MM and eb <= GOAL_REACHED_MM:
+        # each TCP's programmed velocity toward its goal (the last step lands on it), mm/s
+        ex, ey, ez = gax - ax, gay - ay, gaz - az
+        left_a = math.sqrt(ex * ex + ey * ey + ez * ez)
+        f = 1.0 / h if left_a <= va * h else va / left_a
+        uax, uay, uaz = ex * f, ey * f, ez * f
+        ex, ey, ez = gbx - bx, gby - by, gbz - bz
+        left_b = math.sqrt(ex * ex + ey * ey + ez * ez)
+        f = 1.0 / h if left_b <= vb * h else vb / left_b
+        ubx, uby, ubz = ex * f, ey * f, ez * f
+        if left_a <= GOAL_REACHED_MM and left_b <= GOAL_REACHED_MM:
             return step * h
-        if share is not None:
-            line = [q - p for p, q in zip(pa, pb)]
-            length = math.hypot(*line) or 1.0
-            u = [c / length for c in line]
-            w = sum((q - p) * c for p, q, c in zip(va, vb, u))  # stretching speed along the line
-            va = [v + share * w * c for v, c in zip(va, u)]
-            vb = [v - (1.0 - share) * w * c for v, c in zip(vb, u)]
-        pa = [p + v * h for p, v in zip(pa, va)]
-        pb = [p + v * h for p, v in zip(pb, vb)]
+        if share is not None:  # the stretching speed along the line, shared by the gains
+            lx, ly, lz = bx - ax, by - ay, bz - az
+            length = math.sqrt(lx * lx + ly * ly + lz * lz) or 1.0
+            lx, ly, lz = lx / length, ly / length, lz / length
+            w = (ubx - uax) * lx + (uby - uay) * ly + (ubz - uaz) * lz
+            wa, wb = share * w, (1.0 - share) * w
+            uax, uay, uaz = uax + wa * lx, uay + wa * ly, uaz + wa * lz
+            ubx, uby, ubz = ubx - wb * lx, uby - wb * ly, ubz - wb * lz
+        ax, ay, az = ax + uax * h, ay + uay * h, az + uaz * h
+        bx, by, bz = bx + ubx * h, by + uby * h, bz + ubz * h
         if share is not None:  # the Euler step's drift of the length, removed as the integral does
-            line = [q - p for p, q in zip(pa, pb)]
-            length = math.hypot(*line) or 1.0
-            drift = [(length - l0) * c / length for c in line]
-            pa = [p + share * d for p, d in zip(pa, drift)]
-            pb = [q - (1.0 - share) * d for q, d in zip(pb, drift)]
+            lx, ly, lz = bx - ax, by - ay, bz - az
+            length = math.sqrt(lx * lx + ly * ly + lz * lz) or 1.0
+            d = (length - l0) / length
+            ax, ay, az = ax + share * d * lx, ay + share * d * ly, az + share * d * lz
+            d *= 1.0 - share
+            bx, by, bz = bx - d * lx, by - d * ly, bz - d * lz
     return math.inf
-
-
-def _toward(p, goal, speed, h):
-    """The programmed velocity (mm/s) from ``p`` toward ``goal`` and the distance left (mm)."""
-    e = [g - q for q, g in zip(p, goal)]
-    left = math.hypot(*e)
-    if left <= speed * h:
-        return [c / h for c in e], left
-    return [speed * c / left for c in e], left
 
 
 def _rows(duration_s: float, dt: float) -> int:

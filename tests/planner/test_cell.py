@@ -561,8 +561,10 @@ def test_the_paper_cell_at_a_tenth_of_a_millisecond_and_a_fifth_of_its_speeds_is
     cell = parse_cell(data, "c.toml", "c")
     work = estimate_work(cell)
     assert 1.1e6 < work.raw_rows < 1.3e6  # the rigid pair's motion: 116.4 s when run
-    assert work.memory_bytes < 1.0 * 2**30
-    assert estimate_work(cell, files=True).memory_bytes < 4.0 * 2**30
+    # measured (docs/input-bounds.md): 656 MB for check, 2.41 GB for plan with its files; the
+    # estimate above both and within the 4 GB budget
+    assert 656 * 2**20 < work.memory_bytes < 1.25 * 2**30
+    assert 2.41 * 2**30 < estimate_work(cell, files=True).memory_bytes < 4.0 * 2**30
 
 
 def test_a_speed_too_coarse_for_the_sample_time_is_refused(tmp_path):
