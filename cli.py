@@ -151,12 +151,12 @@ def _out_of_memory(args, exc: BaseException) -> int:
     what the cell needs by its work estimate and what this process may still take."""
     needed = available = "unknown"
     try:
-        from planner.cell import _bytes_text, available_memory_bytes, estimate_work, load_cell
+        from planner.cell import bytes_text, available_memory_bytes, estimate_work, load_cell
 
-        available = _bytes_text(available_memory_bytes())
+        available = bytes_text(available_memory_bytes())
         path = (getattr(args, "cells", None) or [getattr(args, "cell", None)])[0]
         if path:
-            needed = "about " + _bytes_text(estimate_work(load_cell(path), args.command == "plan").memory_bytes)
+            needed = "about " + bytes_text(estimate_work(load_cell(path), args.command == "plan").memory_bytes)
     except BaseException:  # nothing more can be said: the figures stay "unknown"
         pass
     what = f"; {type(exc).__name__}: {str(exc)[:120]}" if isinstance(exc, ImportError) else ""

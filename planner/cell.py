@@ -933,9 +933,9 @@ def check_work(cell: Cell, files: bool = False) -> None:
                 f"{cell.sample_time:g} s)")
         raise reader.fail(
             f"robots.{fastest}.speed" if dense_rules else "max_duration",
-            f"the cell asks for {rows}{dense}: about {_bytes_text(work.memory_bytes)} and "
-            f"{work.seconds:.0f} s of work; expected at most {_bytes_text(memory)} (half of the "
-            f"{_bytes_text(available_memory_bytes())} free to this process now, at most "
+            f"the cell asks for {rows}{dense}: about {bytes_text(work.memory_bytes)} and "
+            f"{work.seconds:.0f} s of work; expected at most {bytes_text(memory)} (half of the "
+            f"{bytes_text(available_memory_bytes())} free to this process now, at most "
             f"{MEMORY_BUDGET_BYTES / 2**30:.0f} GB) and {TIME_BUDGET_S:g} s; {advice}")
 
 
@@ -957,7 +957,7 @@ def check_program(cell: Cell, duration_s: float, what: str) -> None:
     if need > memory:
         raise WorkExceeded(reader.fail(
             "max_duration", f"{what} is {duration_s:.1f} s long, {rows:,} rows at {cell.sample_time:g} s: about "
-            f"{_bytes_text(need)}, more than the {_bytes_text(memory)} this run may still take (the estimate at "
+            f"{bytes_text(need)}, more than the {bytes_text(memory)} this run may still take (the estimate at "
             f"validation was {estimate_work(cell).program_rows:,} rows); raise the joint limits or sample_time").args[0])
 
 
@@ -973,8 +973,8 @@ def raw_run_outgrown(cell: Cell, rows: int) -> WorkExceeded:
     return WorkExceeded(_Reader(cell.path).fail(
         "max_duration", f"the generator ran {rows:,} rows ({rows * cell.sample_time:.1f} s) without ending, past its "
         f"estimate of {work.raw_rows:,} rows ({work.motion_s:.1f} s of motion), and more would not fit the "
-        f"{_bytes_text(memory_budget_bytes())} this run may take (up to max_duration = {cell.max_duration:g} s "
-        f"needs about {_bytes_text(work.samples * BYTES_PER_ROW_HELD)}); lower max_duration or raise "
+        f"{bytes_text(memory_budget_bytes())} this run may take (up to max_duration = {cell.max_duration:g} s "
+        f"needs about {bytes_text(work.samples * BYTES_PER_ROW_HELD)}); lower max_duration or raise "
         f"sample_time").args[0])
 
 
@@ -986,7 +986,7 @@ def _limit_text(cell: Cell, robot: str, joint: int) -> str:
     return ", ".join(parts)
 
 
-def _bytes_text(count: float) -> str:
+def bytes_text(count: float) -> str:
     """Bytes for a person: GB (2**30) with one decimal from 1 GB up, else whole MB (2**20)."""
     return f"{count / 2**30:.1f} GB" if count >= 2**30 else f"{count / 2**20:.0f} MB"
 
