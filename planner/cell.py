@@ -700,6 +700,7 @@ class WorkEstimate:
     limits_s: float
     limits_binding: tuple[str, int, str, float] | None  # (robot, joint 1..4, limit key, travel deg)
 
+    arrival_s: float = math.inf  # when the rigid pair reaches both goals (s; inf: not within its steps)
     files: bool = False  # the run writes the output files (plan), not only a report (check)
 
     @property
@@ -735,14 +736,15 @@ def estimate_work(cell: Cell, files: bool = False) -> WorkEstimate:
     step = max(r.speed * dt for r in robots)
     straight_s = max(float(np.linalg.norm(r.goal - r.start[:3])) / r.speed for r in robots)
     settle_s = settling_bound_s(cell)
-    motion_s = min(cap_s, rigid_motion_s(cell) + settle_s)
+    arrival_s = rigid_motion_s(cell)
+    motion_s = min(cap_s, arrival_s + settle_s)
     limits_s, binding = limits_bound_s(cell)
     program_s = min(cap_s, max(PROGRAM_LIMITS_SLACK * limits_s, PROGRAM_MOTION_SLACK * motion_s))
     factor = math.ceil(step / MAX_PATH_STEP_MM)
     dense = 0 if factor <= 1 else int(min(MAX_DENSE_SAMPLES, (math.ceil(min(cap_s, straight_s) / dt) + 1) * factor))
     return WorkEstimate(samples=samples, raw_rows=_rows(motion_s, dt), program_rows=_rows(program_s, dt),
                         dense_points=dense, step_mm=step, motion_s=motion_s, limits_s=limits_s,
-                        limits_binding=binding, files=files)
+                        limits_binding=binding, arrival_s=arrival_s, files=files)
 
 
 #: Steps of rigid_motion_s over the slower robot's straight-line time.
@@ -912,7 +914,10 @@ def check_work(cell: Cell, files: bool = False) -> None:
                 f"{r.speed:g} mm/s * {cell.sample_time:g} s = {r.speed * cell.sample_time:g} mm; "
                 f"lower the speed to {MAX_STEP_PER_SAMPLE_MM / cell.sample_time:g} mm/s or less")
     work = estimate_work(cell, files)
-    if work.limits_binding is not None and work.limits_s > cell.max_duration + 2 * cell.sample_time:
+    # only where the raw run is expected to end: one that runs to max_duration is a no-go (kind
+    # "goal") with no program, whatever the limits
+    ends = work.arrival_s < cell.max_duration
+    if ends and work.limits_binding is not None and work.limits_s > cell.max_duration + 2 * cell.sample_time:
         robot, joint, key, travel = work.limits_binding
         raise reader.fail(
             f"robots.{robot}.limits.{key}",

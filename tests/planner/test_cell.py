@@ -665,3 +665,13 @@ def test_an_out_path_beyond_the_operating_systems_bounds_is_named(tmp_path, monk
     err = capsys.readouterr().err.strip()
     assert err.startswith("error: --out: ") and fragment in err and len(err) < 400, err
     assert list(tmp_path.iterdir()) == []  # nothing made
+
+
+def test_a_max_duration_shorter_than_the_motion_stays_a_no_go_not_an_input_error():
+    # the paper cell's motion takes 23.3 s: with max_duration 5 s the generator gives up (no-go,
+    # kind "goal", contract section 1), whatever the limits would need of a program it never makes
+    data = _paper_data()
+    data["max_duration"] = 5.0
+    for name in "AB":
+        data["robots"][name]["limits"] = {"velocity": [0.1, 0.1, 0.1, 0.1]}  # 1225 s at least
+    check_work(parse_cell(data, "c.toml", "c"))
