@@ -19,8 +19,8 @@ import warnings
 
 import pytest
 
-from planner.cell import CellError, check_work, parse_cell
-from planner.sweep.toml_out import dumps
+from coordmotion.planner.cell import CellError, check_work, parse_cell
+from coordmotion.planner.sweep.toml_out import dumps
 from tests.test_hostile import ROOT, TIMEOUT_S, error_line, tree
 
 SLOW = ROOT / "tests" / "fixtures" / "good" / "slow_pair.toml"

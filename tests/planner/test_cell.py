@@ -16,8 +16,8 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from limits.models import LIMIT_KEYS, MODELS, SOURCE_CELL
-from planner.cell import (MIN_START_DISTANCE_MM, RATE_MINIMUMS, Cell, CellError, RobotTask, check_work, load_cell,
+from coordmotion.limits.models import LIMIT_KEYS, MODELS, SOURCE_CELL
+from coordmotion.planner.cell import (MIN_START_DISTANCE_MM, RATE_MINIMUMS, Cell, CellError, RobotTask, check_work, load_cell,
                           parse_cell)
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -499,7 +499,7 @@ def test_a_non_utf8_file_name_gives_an_escaped_default_name(tmp_path):
 
 
 def test_work_estimate_by_hand():
-    from planner.cell import BYTES_PER_ROW_HELD, BYTES_PER_ROW_WRITTEN, estimate_work, settling_bound_s
+    from coordmotion.planner.cell import BYTES_PER_ROW_HELD, BYTES_PER_ROW_WRITTEN, estimate_work, settling_bound_s
 
     doc = _slow_doc()  # 0.01 s, max_duration 600 s (default), both 20 mm at 5 mm/s side by side
     cell = parse_cell(doc, "cell.toml", "cell")
@@ -530,7 +530,7 @@ def test_work_estimate_by_hand():
     (100.0, 10.0, 5.0, 50.0, 2 * 2.1 + (100.0 - 21.0) / 10.0, "velocity"),
 ])
 def test_rest_to_rest_time_by_hand(distance, v, a, j, expected, key):
-    from planner.cell import rest_to_rest_s
+    from coordmotion.planner.cell import rest_to_rest_s
 
     seconds, binding = rest_to_rest_s(distance, v, a, j)
     assert seconds == pytest.approx(expected, rel=1e-9) and binding == key
@@ -553,7 +553,7 @@ def test_a_program_the_limits_make_longer_than_max_duration_is_refused():
 
 def test_the_paper_cell_at_a_tenth_of_a_millisecond_and_a_fifth_of_its_speeds_is_admitted():
     # 1.16 M raw rows when run (README Performance: 0.66 GB for check); refused before as 14 GB
-    from planner.cell import estimate_work
+    from coordmotion.planner.cell import estimate_work
 
     data = _paper_data()
     data["sample_time"] = 1e-4
@@ -624,7 +624,7 @@ def test_goals_within_the_distance_tolerance_are_accepted():
 
 
 def test_a_program_longer_than_max_duration_is_stopped_naming_max_duration():
-    from planner.cell import WorkExceeded, check_program
+    from coordmotion.planner.cell import WorkExceeded, check_program
 
     cell = parse_cell(_slow_doc(), "cell.toml", "cell")  # max_duration 600 s (default)
     check_program(cell, 600.0, "the re-timed program")  # at the cap: fine
@@ -635,8 +635,8 @@ def test_a_program_longer_than_max_duration_is_stopped_naming_max_duration():
 
 
 def test_a_generator_run_past_the_memory_budget_is_stopped(monkeypatch):
-    import planner.raw
-    from planner.cell import WorkExceeded
+    import coordmotion.planner.raw
+    from coordmotion.planner.cell import WorkExceeded
 
     doc = _slow_doc()
     doc["sample_time"] = 1e-4  # 4 s: 40 001 rows when run
@@ -658,7 +658,7 @@ def test_a_generator_run_past_the_memory_budget_is_stopped(monkeypatch):
     ("x/" + "é" * 128, "a name in the path is 256 bytes long"),  # bytes, not characters
 ])
 def test_an_out_path_beyond_the_operating_systems_bounds_is_named(tmp_path, monkeypatch, capsys, out, fragment):
-    import cli
+    from coordmotion import cli
 
     monkeypatch.chdir(tmp_path)
     assert cli.main(["plan", str(SLOW), "--out", out, "--quiet"]) == 2

@@ -17,7 +17,7 @@ import time
 
 import pytest
 
-from planner.cell import BYTES_PER_ROW_HELD
+from coordmotion.planner.cell import BYTES_PER_ROW_HELD
 from tests.helpers import PAPER_CELL, ROOT
 
 #: The address-space limit of the limited runs: room for the interpreter, numpy and the paper
@@ -98,8 +98,8 @@ def test_a_cell_that_fits_still_runs_under_the_limit(tmp_path):
 
 _PEAK_CHILD = r"""
 import json, resource, sys
-from planner.cell import load_cell, estimate_work
-from planner.pipeline import plan
+from coordmotion.planner.cell import load_cell, estimate_work
+from coordmotion.planner.pipeline import plan
 
 def vm(key):
     for line in open("/proc/self/status"):
@@ -154,8 +154,8 @@ def test_a_limit_too_small_to_load_the_planner_is_exit_2(limit_mb):
 
 @pytest.mark.parametrize("raised", [MemoryError(), ImportError("libgfortran.so.5: failed to map segment from shared object")])
 def test_running_out_of_memory_during_a_run_is_exit_2_with_the_figures(monkeypatch, capsys, raised):
-    import cli
-    import planner.pipeline
+    from coordmotion import cli
+    import coordmotion.planner.pipeline
 
     def plan(*args, **kwargs):
         raise raised
