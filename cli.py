@@ -74,13 +74,27 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+#: Address space a run needs before any cell is read (bytes): the interpreter, numpy with one
+#: BLAS thread, the planner and its lazy imports (scipy, casadi) with the paper cell's plan:
+#: VmPeak 148 MB measured; a limit below this cannot plan any cell.
+STARTUP_ADDRESS_SPACE_BYTES = 160 * 2**20
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    from coordmotion.planner.sweep.one_thread import pin
+    short = _startup_memory_short()
+    if short:
+        print(f"error: {_inputs_named(args)}not enough memory for this cell ({short}); raise the "
+              f"limit (ulimit -v) or free memory", file=sys.stderr)
+        return EXIT_INPUT
+    try:
+        from coordmotion.planner.sweep.one_thread import pin
 
-    pin()  # one BLAS thread in every command: the same floats on every engine and machine
-    from coordmotion.planner.cell import CellError
-    from coordmotion.planner.export import OutputFolderError
+        pin()  # one BLAS thread in every command: the same floats on every engine and machine
+        from coordmotion.planner.cell import CellError
+        from coordmotion.planner.export import OutputFolderError
+    except (ImportError, MemoryError) as exc:
+        return _out_of_memory(args, exc)
 
     try:
         if args.command == "check":
@@ -100,6 +114,12 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted; nothing was written", file=sys.stderr)
         return 130
+    except MemoryError as exc:
+        return _out_of_memory(args, exc)
+    except ImportError as exc:  # a library that cannot be mapped under a memory limit
+        if not _address_space_limited():
+            raise
+        return _out_of_memory(args, exc)
     except Exception as exc:  # a bug: one line, and a way to get the traceback
         if args.traceback:
             import traceback
@@ -109,6 +129,57 @@ def main(argv: list[str] | None = None) -> int:
             print(f"internal error ({type(exc).__name__}: {exc}); please report it with the cell file "
                   f"(run again with --traceback for the details)", file=sys.stderr)
         return EXIT_BUG
+
+
+def _address_space_limited() -> bool:
+    import resource
+
+    limit = resource.getrlimit(resource.RLIMIT_AS)[0]
+    return limit != resource.RLIM_INFINITY and limit >= 0
+
+
+def _startup_memory_short() -> str | None:
+    """Under an address-space limit (ulimit -v): one BLAS thread (a BLAS sized for every core
+    reserves tens of MB per thread when numpy loads, and exits the process where it cannot),
+    and what is short when the limit cannot hold the planner at all; else None."""
+    import os
+    import resource
+
+    limit = resource.getrlimit(resource.RLIMIT_AS)[0]
+    if limit == resource.RLIM_INFINITY or limit < 0:
+        return None
+    for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(name, "1")
+    if limit >= STARTUP_ADDRESS_SPACE_BYTES:
+        return None
+    return (f"about {STARTUP_ADDRESS_SPACE_BYTES / 2**20:.0f} MB of address space needed to load the planner "
+            f"and its libraries, {limit / 2**20:.0f} MB available under the address-space limit")
+
+
+def _inputs_named(args) -> str:
+    """The input files of the command, as a message's prefix ("cell.toml: ")."""
+    paths = getattr(args, "cells", None) or [getattr(args, "cell", None) or getattr(args, "sweep", None)]
+    shown = ", ".join(str(p) for p in paths if p)
+    return f"{shown}: " if shown else ""
+
+
+def _out_of_memory(args, exc: BaseException) -> int:
+    """A MemoryError (or a library that could not be loaded under a memory limit): exit 2 with
+    what the cell needs by its work estimate and what this process may still take."""
+    needed = available = "unknown"
+    try:
+        from coordmotion.planner.cell import bytes_text, available_memory_bytes, estimate_work, load_cell
+
+        available = bytes_text(available_memory_bytes())
+        path = (getattr(args, "cells", None) or [getattr(args, "cell", None)])[0]
+        if path:
+            needed = "about " + bytes_text(estimate_work(load_cell(path), args.command == "plan").memory_bytes)
+    except BaseException:  # nothing more can be said: the figures stay "unknown"
+        pass
+    what = f"; {type(exc).__name__}: {str(exc)[:120]}" if isinstance(exc, ImportError) else ""
+    print(f"error: {_inputs_named(args)}not enough memory for this cell ({needed} needed, {available} "
+          f"available{what}); raise the limit (ulimit -v) or free memory", file=sys.stderr)
+    return EXIT_INPUT
 
 
 def _emit_json_error(args, message: str) -> None:
@@ -208,8 +279,9 @@ def _plan(args) -> int:
 
     if not args.out.strip():
         raise InputError("--out: expected a folder name, got an empty one")
+    _check_path_length(args.out, "--out")
     out = Path(args.out)
-    cell = load_cell(args.cell)
+    cell = load_cell(args.cell, files=True)  # the work estimate counts the files written
     check_output_folder(out, force=args.force)  # before the work; again when writing
     p = plan(cell, repair=not args.no_repair, progress=_progress(args))
     files = plan_files(p)
@@ -219,6 +291,29 @@ def _plan(args) -> int:
         last += " (NO-GO: the report and plots only; no program.csv and no AS programs)"
     _emit(to_text(p) + "\n" + last)
     return EXIT_GO if p.go else EXIT_NO_GO
+
+
+#: The operating system's bounds on a path (bytes, as Linux's PATH_MAX and NAME_MAX): a longer
+#: path or name cannot be opened at all (ENAMETOOLONG).
+PATH_MAX_BYTES, NAME_MAX_BYTES = 4095, 255
+
+
+def _check_path_length(path: str, option: str) -> None:
+    """An InputError naming ``option`` and the path where it, or one of its names, is longer than
+    the operating system allows (the folder's hidden siblings are named within the same bound)."""
+    import os
+
+    from coordmotion.planner.cell import shown_text
+
+    raw = os.fsencode(path)
+    if len(raw) > PATH_MAX_BYTES:
+        raise InputError(f"{option}: {shown_text(path)}: the path is {len(raw):,} bytes long; expected at most "
+                         f"{PATH_MAX_BYTES:,} bytes (the operating system's limit)")
+    longest = max(raw.split(b"/"), key=len)
+    if len(longest) > NAME_MAX_BYTES:
+        raise InputError(f"{option}: {shown_text(path)}: a name in the path is {len(longest):,} bytes long "
+                         f"({shown_text(os.fsdecode(longest), 30)}); expected at most {NAME_MAX_BYTES} bytes per "
+                         f"folder or file name (the operating system's limit)")
 
 
 def _verify(args) -> int:

@@ -37,7 +37,7 @@ import numpy as np
 from coordmotion.limits.checks import PairLimits, Violation
 from coordmotion.limits.clearance import clearance_violations
 from coordmotion.limits.kinematics import IKStatus
-from coordmotion.planner.cell import Cell
+from coordmotion.planner.cell import Cell, check_program
 from coordmotion.planner.pair import joints_of_path, program_of_joints
 from coordmotion.planner.repair.branches import choose_branches
 from coordmotion.planner.repair.pace import binding_of, pace_cap, raw_interval_speeds, raw_speeds
@@ -197,6 +197,9 @@ def _timed(cell: Cell, raw: RawRun, warnings, repairs: list[Repair], joints: np.
     raw_duration = raw.trajectory.duration_s
     # one interpolant for every re-timing of the path (the jerk timing has its own)
     shared = retime_mod.path_interpolant(joints, grid)
+    # no program of this path is shorter than its time-optimal one: a bound on the rows before any are made
+    shortest = retime_mod.optimal_duration(joints, grid, limits.velocity, limits.acceleration, pace=pace)
+    check_program(cell, shortest, "the time-optimal program of this path")
     last: list[Violation] = []
     failure = ""
     for scale in LIMIT_SCALES:
@@ -213,6 +216,7 @@ def _timed(cell: Cell, raw: RawRun, warnings, repairs: list[Repair], joints: np.
             if timed.status == Status.INFEASIBLE:  # no timing of this path exists: tighter limits won't help
                 break
             continue
+        check_program(cell, timed.duration_s, "the re-timed program")  # before it is checked and written
         program = program_of_joints(cell, timed.joints_deg)
         last = verify_program(cell, program)
         geometric = [v for v in last if v.kind not in TIMING_KINDS]

@@ -17,7 +17,8 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from coordmotion.limits.models import LIMIT_KEYS, MODELS, SOURCE_CELL
-from coordmotion.planner.cell import MIN_START_DISTANCE_MM, Cell, CellError, RobotTask, load_cell, parse_cell
+from coordmotion.planner.cell import (MIN_START_DISTANCE_MM, RATE_MINIMUMS, Cell, CellError, RobotTask, check_work, load_cell,
+                          parse_cell)
 
 ROOT = Path(__file__).resolve().parents[2]
 BAD = ROOT / "tests" / "fixtures" / "bad"
@@ -279,7 +280,7 @@ def limits_tables(draw):
         out["position_max"] = [draw(st.floats(float(lo) + 1e-3, 720)) for lo in DEFAULTS.position_min]
     for key in ("velocity", "acceleration", "jerk"):
         if key in keys:
-            out[key] = draw(vec(4, 0.0, 1e6, lo_open=True))
+            out[key] = draw(vec(4, RATE_MINIMUMS[key], 1e6))
     return out
 
 
@@ -292,7 +293,7 @@ def robot_tables(draw):
         "goal": draw(st.one_of(vec(3, -2000, 2000), vec(4, -2000, 2000))),
         "speed": draw(number(0.0, 1e4, lo_open=True)),
         "gain": draw(number(0.0, 1e4)),
-        "integral_time": draw(number(0.0, 1e3, lo_open=True)),
+        "integral_time": draw(number(1e-4, 1e3)),
     }
     if draw(st.booleans()):
         robot["limits"] = draw(limits_tables())
@@ -398,7 +399,7 @@ def _slow_doc() -> dict:
     (("robots", "A", "goal", 2), 1e155, "robots.A.goal[2]: expected a number from -50000 to 50000 mm"),
     (("robots", "B", "speed"), 10000.5, "robots.B.speed: expected a number > 0 mm/s and at most 10000 mm/s"),
     (("robots", "A", "gain"), 1e5, "robots.A.gain: expected a number from 0 to 10000 1/s"),
-    (("robots", "A", "integral_time"), 2e6, "robots.A.integral_time: expected a number > 0 s and at most 1e+06 s"),
+    (("robots", "A", "integral_time"), 2e6, "robots.A.integral_time: expected a number from 0.0001 to 1e+06 s"),
     (("distance_tolerance",), 1e4 * 1.0001, "distance_tolerance: expected a number > 0 mm and at most 10000 mm"),
 ])
 def test_a_value_beyond_its_physical_range_names_key_and_range(where, value, fragment):
@@ -498,15 +499,72 @@ def test_a_non_utf8_file_name_gives_an_escaped_default_name(tmp_path):
 
 
 def test_work_estimate_by_hand():
-    from coordmotion.planner.cell import estimate_work
+    from coordmotion.planner.cell import BYTES_PER_ROW_HELD, BYTES_PER_ROW_WRITTEN, estimate_work, settling_bound_s
 
-    doc = _slow_doc()  # 0.01 s, max_duration 600 s (default), both 20 mm at 5 mm/s
-    work = estimate_work(parse_cell(doc, "cell.toml", "cell"))
-    assert (work.samples, work.dense_points) == (60001, 0)  # 600 / 0.01 + 1; 0.05 mm steps: no densify
+    doc = _slow_doc()  # 0.01 s, max_duration 600 s (default), both 20 mm at 5 mm/s side by side
+    cell = parse_cell(doc, "cell.toml", "cell")
+    # the corrector: K = 40 1/s, c = 2 * 20 / 0.2 = 200 1/s^2; roots of s^2 + 40 s + 200: sigma =
+    # (40 - sqrt(1600 - 800)) / 2 = 5.858 1/s; ln(1e4 mm / 0.01 mm) / sigma = 2.358 s
+    sigma = (40.0 - math.sqrt(800.0)) / 2.0
+    assert settling_bound_s(cell) == pytest.approx(math.log(1e6) / sigma, rel=1e-12)
+    work = estimate_work(cell)
+    # both TCPs move together (the line keeps its length): 20 mm / 5 mm/s = 4 s, plus settling
+    assert work.motion_s == pytest.approx(4.0 + math.log(1e6) / sigma, abs=0.02)
+    assert work.raw_rows == math.floor(work.motion_s / 0.01 + 1e-9) + 1
+    assert work.program_rows == math.floor(1.05 * work.motion_s / 0.01 + 1e-9) + 1  # the pace binds
+    assert work.samples == 60001 and work.dense_points == 0  # 0.05 mm steps: no densified path
+    assert work.memory_bytes == (work.raw_rows + work.program_rows) * BYTES_PER_ROW_HELD
+    with_files = estimate_work(cell, files=True)
+    assert with_files.memory_bytes == work.memory_bytes + work.program_rows * BYTES_PER_ROW_WRITTEN
     doc["robots"]["A"]["speed"] = 1000.0  # 10 mm per sample: the repair path is 10 times denser
     work = estimate_work(parse_cell(doc, "cell.toml", "cell"))
-    # the motion lasts as long as B's: 20 mm / 5 mm/s = 4 s = 400 samples (+1), times 10
-    assert (work.samples, work.dense_points, work.step_mm) == (60001, 4010, 10.0)
+    # B's line takes 20 mm / 5 mm/s = 4 s = 400 samples (+1), times 10
+    assert (work.dense_points, work.step_mm) == (4010, 10.0)
+
+
+@pytest.mark.parametrize("distance, v, a, j, expected, key", [
+    (100.0, 10.0, 5.0, math.inf, 100.0 / 10.0 + 10.0 / 5.0, "velocity"),  # cruise: D/v + v/a
+    (10.0, 10.0, 5.0, math.inf, 2.0 * math.sqrt(10.0 / 5.0), "acceleration"),  # triangle: 2 sqrt(D/a)
+    (1.0, 100.0, 1e8, 1.0, (32.0 * 1.0 / 1.0) ** (1 / 3), "jerk"),  # jerk alone: (32 D / J)^(1/3)
+    # all three: ramp to v = 10 at a = 5, J = 50: t = v/a + a/J = 2.1 s over v t / 2 = 10.5 deg each
+    (100.0, 10.0, 5.0, 50.0, 2 * 2.1 + (100.0 - 21.0) / 10.0, "velocity"),
+])
+def test_rest_to_rest_time_by_hand(distance, v, a, j, expected, key):
+    from coordmotion.planner.cell import rest_to_rest_s
+
+    seconds, binding = rest_to_rest_s(distance, v, a, j)
+    assert seconds == pytest.approx(expected, rel=1e-9) and binding == key
+
+
+def test_a_program_the_limits_make_longer_than_max_duration_is_refused():
+    # velocity 0.1 deg/s on every joint of both robots of the paper cell, max_duration 30 s: by
+    # hand B.JT4 turns 122.5 deg (the TCP line turns 73.7 deg, JT1 of B 48.7 deg the other way):
+    # 122.5 / 0.1 = 1225 s at least, far over 30 s
+    data = _paper_data()
+    data["max_duration"] = 30.0
+    for name in "AB":
+        data["robots"][name]["limits"] = {"velocity": [0.1, 0.1, 0.1, 0.1]}
+    with pytest.raises(CellError) as info:
+        check_work(parse_cell(data, "c.toml", "c"))
+    message = str(info.value)
+    assert message.startswith("c.toml: robots.B.limits.velocity: the joint limits alone make the program at least 122")
+    assert "robot B JT4 moves at least 122." in message and "more than max_duration = 30 s" in message
+
+
+def test_the_paper_cell_at_a_tenth_of_a_millisecond_and_a_fifth_of_its_speeds_is_admitted():
+    # 1.16 M raw rows when run (README Performance: 0.66 GB for check); refused before as 14 GB
+    from coordmotion.planner.cell import estimate_work
+
+    data = _paper_data()
+    data["sample_time"] = 1e-4
+    data["robots"]["A"]["speed"], data["robots"]["B"]["speed"] = 2.0, 40.0
+    cell = parse_cell(data, "c.toml", "c")
+    work = estimate_work(cell)
+    assert 1.1e6 < work.raw_rows < 1.3e6  # the rigid pair's motion: 116.4 s when run
+    # measured (docs/input-bounds.md): 656 MB for check, 2.41 GB for plan with its files; the
+    # estimate above both and within the 4 GB budget
+    assert 656 * 2**20 < work.memory_bytes < 1.25 * 2**30
+    assert 2.41 * 2**30 < estimate_work(cell, files=True).memory_bytes < 4.0 * 2**30
 
 
 def test_a_speed_too_coarse_for_the_sample_time_is_refused(tmp_path):
@@ -522,15 +580,18 @@ def test_a_speed_too_coarse_for_the_sample_time_is_refused(tmp_path):
 
 
 def test_work_over_the_budget_names_the_keys_and_the_numbers(tmp_path):
-    # 900 s at 1e-4 s: 9,000,001 samples at 2.5 KB each = 21.0 GiB, over any budget (at most 4 GiB)
+    # both robots at 0.02 mm/s over 20 mm at 1e-4 s: a 1000 s motion, longer than max_duration
+    # 900 s: 9,000,001 raw rows and as many program rows at 450 B each = 7.5 GiB, over any budget
     path = tmp_path / "long.toml"
     path.write_text(SLOW.read_text(encoding="utf-8").replace(
-        "sample_time = 0.01", "sample_time = 0.0001\nmax_duration = 900.0"), encoding="utf-8")
+        "sample_time = 0.01", "sample_time = 0.0001\nmax_duration = 900.0").replace("speed = 5.0", "speed = 0.02"),
+        encoding="utf-8")
     with pytest.raises(CellError) as info:
         load_cell(path)
     message = str(info.value)
-    assert ": max_duration: the cell asks for 9,000,001 samples (max_duration 900 s / sample_time 0.0001 s)" in message
-    assert "21.0 GB" in message and "expected at most" in message  # 9,000,001 * 2500 B / 2**30
+    assert ": max_duration: the cell asks for 9,000,001 raw rows (900.0 s of motion) and 9,000,001 program rows" in message
+    assert "(max_duration 900 s / sample_time 0.0001 s)" in message
+    assert "7.5 GB" in message and "expected at most" in message  # 18,000,002 * 450 B / 2**30
 
 
 # --- goals that change the object's length -----------------------------------------------------
@@ -557,3 +618,60 @@ def test_goals_within_the_distance_tolerance_are_accepted():
     data["distance_tolerance"] = 1.5
     with pytest.raises(CellError, match=r"robots\.B\.goal: .* by \+1\.601 mm"):
         parse_cell(data, "c.toml", "c")
+
+
+# --- a run that outgrows its estimate is stopped (exit 2), and --out within the OS's bounds ------
+
+
+def test_a_program_longer_than_max_duration_is_stopped_naming_max_duration():
+    from coordmotion.planner.cell import WorkExceeded, check_program
+
+    cell = parse_cell(_slow_doc(), "cell.toml", "cell")  # max_duration 600 s (default)
+    check_program(cell, 600.0, "the re-timed program")  # at the cap: fine
+    with pytest.raises(WorkExceeded) as info:
+        check_program(cell, 600.03, "the re-timed program")  # 3 periods over
+    assert str(info.value).startswith("cell.toml: max_duration: the re-timed program is 600.0 s long, more than "
+                                      "max_duration = 600 s")
+
+
+def test_a_generator_run_past_the_memory_budget_is_stopped(monkeypatch):
+    import coordmotion.planner.raw
+    from coordmotion.planner.cell import WorkExceeded
+
+    doc = _slow_doc()
+    doc["sample_time"] = 1e-4  # 4 s: 40 001 rows when run
+    cell = parse_cell(doc, "cell.toml", "cell")
+    monkeypatch.setattr(planner.raw, "raw_rows_allowed", lambda cell: 5000)  # a budget of 5000 rows
+    with pytest.raises(WorkExceeded) as info:
+        planner.raw.generate_raw(cell)
+    message = str(info.value)
+    # the batch loop looks every 4096 steps: at 4096 rows it is within, at 8192 past the budget
+    assert message.startswith("cell.toml: max_duration: the generator ran 8,192 rows (0.8 s) without ending, "
+                              "past its estimate of "), message
+    monkeypatch.setattr(planner.raw, "raw_rows_allowed", lambda cell: 50_000)
+    assert planner.raw.generate_raw(cell).reached
+
+
+@pytest.mark.parametrize("out, fragment", [
+    ("o" * 256, "a name in the path is 256 bytes long"),
+    ("/".join(["d" * 200] * 21), "the path is 4,220 bytes long; expected at most 4,095 bytes"),
+    ("x/" + "é" * 128, "a name in the path is 256 bytes long"),  # bytes, not characters
+])
+def test_an_out_path_beyond_the_operating_systems_bounds_is_named(tmp_path, monkeypatch, capsys, out, fragment):
+    from coordmotion import cli
+
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(["plan", str(SLOW), "--out", out, "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: --out: ") and fragment in err and len(err) < 400, err
+    assert list(tmp_path.iterdir()) == []  # nothing made
+
+
+def test_a_max_duration_shorter_than_the_motion_stays_a_no_go_not_an_input_error():
+    # the paper cell's motion takes 23.3 s: with max_duration 5 s the generator gives up (no-go,
+    # kind "goal", contract section 1), whatever the limits would need of a program it never makes
+    data = _paper_data()
+    data["max_duration"] = 5.0
+    for name in "AB":
+        data["robots"][name]["limits"] = {"velocity": [0.1, 0.1, 0.1, 0.1]}  # 1225 s at least
+    check_work(parse_cell(data, "c.toml", "c"))
