@@ -172,3 +172,48 @@ def test_a_planner_exception_from_a_worker_is_exit_3_with_the_workers_traceback(
     code, out, err = run_cli(argv + ["--traceback"])
     assert code == cli.EXIT_BUG and out == ""
     assert "(in the worker process)" in err and "RuntimeError: a bug" in err and "broken" in err
+
+
+@pytest.mark.parametrize("workers", [None, "2"])
+def test_a_run_that_outgrows_its_estimate_is_that_cells_error_and_the_batch_goes_on(monkeypatch, workers):
+    """A cell whose run stops with WorkExceeded (an input error found while planning) is an
+    ``error`` entry naming it, as an invalid cell is; the other cells of the batch are still
+    checked, in this process and on the pool (replaced by one that runs the tasks here)."""
+    import coordmotion.planner.pipeline
+    from coordmotion.planner.cell import WorkExceeded
+    from coordmotion.planner.sweep import engines
+
+    real = coordmotion.planner.pipeline.plan
+
+    def outgrows_for_slow_pair(cell, **kwargs):
+        if str(cell.path).endswith("slow_pair.toml"):
+            raise WorkExceeded(f"{cell.path}: max_duration: the re-timed program is 999.0 s long")
+        return real(cell, **kwargs)
+
+    def pool_of_this_process(tasks, on_result, workers, timeout=None):
+        for task in tasks:
+            on_result(task.run())
+
+    monkeypatch.setattr(engines, "run_tasks", pool_of_this_process)
+    monkeypatch.setattr(coordmotion.planner.pipeline, "plan", outgrows_for_slow_pair)
+    argv = ["check", str(GOOD / "slow_pair.toml"), str(PAPER_CELL), "--json", "--quiet"]
+    code, out, err = run_cli(argv + (["--workers", workers] if workers else []))
+    assert code == cli.EXIT_INPUT
+    first, second = json.loads(out)
+    assert first["verdict"] == "error" and "max_duration: the re-timed program is 999.0 s long" in first["reasons"][0]
+    assert second["verdict"] == "go"  # the batch went on after the first cell's error
+    assert "999.0 s" in err
+
+
+def test_a_sweep_point_that_outgrows_its_estimate_is_an_error_row_not_an_internal_error(monkeypatch):
+    import coordmotion.planner.pipeline
+    from coordmotion.planner.cell import WorkExceeded
+    from coordmotion.planner.sweep.point import run_point
+
+    def outgrows(cell, **kwargs):
+        raise WorkExceeded("cell.toml: max_duration: the re-timed program is 999.0 s long")
+
+    monkeypatch.setattr(coordmotion.planner.pipeline, "plan", outgrows)
+    data = __import__("tomllib").loads(tiny_cell_text())
+    row = run_point(0, data, "cell.toml", "cell")
+    assert row.verdict == "error" and "max_duration" in row.reason and "internal error" not in row.reason

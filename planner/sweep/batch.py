@@ -45,6 +45,7 @@ class CellDone:
     exception: BaseException | None = None
     traceback: str = ""
     died: str = ""  # the message when the worker died; set in this process
+    error: str = ""  # the cell's input error found while planning (a run that outgrew its estimate)
 
 
 @dataclass(frozen=True)
@@ -62,6 +63,8 @@ class CellTask:
         started = time.perf_counter()
         try:
             p = pipeline.plan(self.cell, repair=self.repair, progress=_stderr_line if self.progress else None)
+        except CellError as exc:  # as in-process: this cell's error entry, the batch goes on
+            return CellDone(self.index, error=str(exc))
         except Exception as exc:  # raised again in the batch's process
             return CellDone(self.index, exception=_picklable(exc), traceback=traceback.format_exc())
         return CellDone(self.index, p, time.perf_counter() - started)
@@ -122,6 +125,8 @@ def check_batch(paths: list[str], *, repair: bool, workers: int, progress: Calla
             cases.append(CheckedCell(path, seconds, error=error))
         elif done[i].died:
             cases.append(CheckedCell(path, seconds, error=done[i].died, error_type=WORKER_DIED))
+        elif done[i].error:
+            cases.append(CheckedCell(path, seconds, error=done[i].error))
         else:
             cases.append(CheckedCell(path, seconds + done[i].seconds, plan=done[i].plan))
     return cases
@@ -133,7 +138,7 @@ def _in_process(path: str, repair: bool, progress, clock) -> CheckedCell:
     started = clock()
     try:
         cell = load_cell(path)
-    except CellError as exc:
+        p = pipeline.plan(cell, repair=repair, progress=progress)
+    except CellError as exc:  # invalid, or a run that outgrew its estimate (WorkExceeded): this cell's error
         return CheckedCell(path, clock() - started, error=str(exc))
-    p = pipeline.plan(cell, repair=repair, progress=progress)
     return CheckedCell(path, clock() - started, plan=p)

@@ -82,6 +82,8 @@ def run_point(index: int, cell_data: dict, cell_path: str, default_name: str) ->
         from coordmotion.planner.report import to_dict
 
         return result_of_report(index, to_dict(plan(cell)))
+    except CellError as exc:  # a run that outgrew its estimate (WorkExceeded): the point's input error
+        return error_result(index, str(exc))
     except Exception as exc:  # a planner bug at one point must not lose the sweep
         return error_result(index, memory_reason(exc) or f"internal error ({type(exc).__name__}: {exc})")
 
