@@ -49,6 +49,13 @@ CLEARANCE_BOUND_SLACK_MM = 1e-6
 #: rest bounds nothing, but s must advance and x = sdot^2 stay finite for the timing; at 1e4 a
 #: second of raw rest costs 0.1 ms, under any sample period, and x <= 1e8 keeps toppra's LPs sane.
 PACE_MAX = 1e4
+#: A written program's row may use at most 1 + this of its pace cap (TCP speed over the cap
+#: along the row's stretch): the timing's profile keeps the cap between its grid points, and a
+#: row crossing a fall of the cap sees up to a few per mille more; over it, the timing is redone
+#: with the cap lowered where the rows are over (half the 0.2 % the contract allows a row).
+PACE_ROW_SLACK = 1e-3
+#: Rounds of lowering the pace cap where rows are over it before the timing gives up on the cap.
+PACE_ROUNDS = 6
 #: A limit is "active" (it sets the cycle time there) at a sample where its use is at least this
 #: share of the limit; the contract v1.1 ("What limits the cycle time").
 BINDING_USE = 0.95

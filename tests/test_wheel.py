@@ -119,9 +119,13 @@ def test_theirs_and_ours_import_and_work_side_by_side(venv):
     where = _python(env, THEIRS).split()
     assert all(w.startswith(str(env)) for w in where), where  # theirs, from the fresh venv
     assert _python(env, OURS % str(PAPER_CELL)).strip().startswith(str(env))
-    proc = subprocess.run([env / "bin" / "coordmotion", "check", PAPER_CELL, "--quiet"],
+    # the installed console command, outside the checkout: --version, an example cell, its check
+    command = env / "bin" / "coordmotion"
+    assert _run(command, "--version", cwd=env).stdout.startswith("coordmotion ")
+    _run(command, "example", "paper_table2", "--out", "mine", cwd=env)
+    proc = subprocess.run([command, "check", "mine/paper_table2.toml", "--quiet"],
                           capture_output=True, text=True, timeout=300, cwd=env)
-    assert proc.returncode == 0 and proc.stdout.startswith("GO"), proc.stdout + proc.stderr
+    assert proc.returncode == 0 and proc.stdout.startswith("GO  paper-table2"), proc.stdout + proc.stderr
 
 
 def test_uninstalling_either_leaves_the_other_whole(venv, wheel):

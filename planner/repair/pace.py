@@ -30,7 +30,7 @@ import numpy as np
 
 from coordmotion.limits.binding import program_binding
 from coordmotion.limits.checks import PairLimits
-from coordmotion.limits.tolerances import PACE_MAX
+from coordmotion.limits.tolerances import PACE_MAX, PACE_ROW_SLACK
 from coordmotion.planner.cell import Cell
 from coordmotion.planner.types import Trajectory
 
@@ -117,6 +117,22 @@ def pace_use(tcp_paths_mm: list[np.ndarray], sample_time: float, path_s: np.ndar
         span = np.maximum.reduceat(caps, np.column_stack([lo, hi + 1]).ravel(), axis=0)[::2]
         use[first:last] = (speed / span).max(axis=1)
     return use
+
+
+def pace_lowered(pace: np.ndarray, use: np.ndarray, path_s: np.ndarray, grid_s: np.ndarray) -> np.ndarray:
+    """The pace cap (N-1,) lowered on the raw pieces a program row over its cap covers: each such
+    piece scaled by (1 - PACE_ROW_SLACK) / use of the worst row over it (``use`` (M,) of
+    :func:`pace_use`, rows at ``path_s`` (M,) s on ``grid_s`` (N,)); every other piece as it was.
+    The timing then keeps those rows' mean speed within the cap the rows are measured against."""
+    over = np.flatnonzero(use > 1.0 + PACE_ROW_SLACK)
+    factor = np.ones(pace.shape[0])
+    if over.size == 0:
+        return pace
+    piece = np.clip(np.searchsorted(grid_s, path_s, side="right") - 1, 0, grid_s.shape[0] - 2)
+    before = piece[np.maximum(over - 1, 0)]
+    for lo, hi, u in zip(np.minimum(before, piece[over]), np.maximum(before, piece[over]), use[over]):
+        factor[lo:hi + 1] = np.minimum(factor[lo:hi + 1], (1.0 - PACE_ROW_SLACK) / u)
+    return pace * factor
 
 
 def binding_of(cell: Cell, program: Trajectory, path_s: np.ndarray, grid_s: np.ndarray,

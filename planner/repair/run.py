@@ -37,10 +37,12 @@ import numpy as np
 from coordmotion.limits.checks import PairLimits, Violation
 from coordmotion.limits.clearance import clearance_violations
 from coordmotion.limits.kinematics import IKStatus
+from coordmotion.limits.tolerances import PACE_ROUNDS, PACE_ROW_SLACK
 from coordmotion.planner.cell import Cell, check_program
 from coordmotion.planner.pair import joints_of_path, program_of_joints
 from coordmotion.planner.repair.branches import choose_branches
-from coordmotion.planner.repair.pace import binding_of, pace_cap, raw_interval_speeds, raw_speeds
+from coordmotion.planner.repair.pace import (binding_of, pace_cap, pace_lowered, pace_use, raw_interval_speeds,
+                                               raw_speeds)
 from coordmotion.planner.repair.rigid import densify, rigid_length, task_path
 from coordmotion.planner.report.reasons import clearance_pairs_text, reasons_for, violation_words
 from coordmotion.planner.types import Plan, Progress, RawRun, Repair, RepairKind, RepairMethod, Status, TimingCost
@@ -202,23 +204,43 @@ def _timed(cell: Cell, raw: RawRun, warnings, repairs: list[Repair], joints: np.
     check_program(cell, shortest, "the time-optimal program of this path")
     last: list[Violation] = []
     failure = ""
+    programmed = [cell.robots[n].speed for n in "AB"]
     for scale in LIMIT_SCALES:
-        if has_jerk:
-            from coordmotion.planner.repair.jerk import jerk_limited
+        pace_now = pace
+        for _ in range(PACE_ROUNDS):
+            if has_jerk:
+                from coordmotion.planner.repair.jerk import jerk_limited
 
-            timed = jerk_limited(joints, grid, limits.velocity, limits.acceleration, limits.jerk, dt,
-                                 limit_scale=scale, pace=pace)
-        else:
-            timed = retime_mod.retime(joints, grid, limits.velocity, limits.acceleration, dt,
-                                      limit_scale=scale, pace=pace, path=shared)
+                timed = jerk_limited(joints, grid, limits.velocity, limits.acceleration, limits.jerk, dt,
+                                     limit_scale=scale, pace=pace_now)
+            else:
+                timed = retime_mod.retime(joints, grid, limits.velocity, limits.acceleration, dt,
+                                          limit_scale=scale, pace=pace_now, path=shared)
+            if timed.status != Status.OK:
+                failure = timed.message
+                break
+            check_program(cell, timed.duration_s, "the re-timed program")  # before it is checked and written
+            program = program_of_joints(cell, timed.joints_deg)
+            last = verify_program(cell, program)
+            if last:
+                break
+            # the pace cap, row by row as the contract measures it (docs/cell-format.md 1.1.2)
+            use = pace_use([program.tcp[:, 0:3], program.tcp[:, 4:7]], dt, timed.path_s, grid, speeds, programmed)
+            if use.max() <= 1.0 + PACE_ROW_SLACK:
+                break
+            failure = (f"rows of the timed program stay over the pace cap (up to {use.max():.4f} of it) "
+                       f"after {PACE_ROUNDS} rounds of lowering it there")
+            if progress is not None:
+                progress(f"{cell.name}: {int((use > 1.0 + PACE_ROW_SLACK).sum())} row(s) over the pace cap "
+                         f"(up to {use.max():.4f}); lowering it there")
+            pace_now = pace_lowered(pace_now, use, timed.path_s, grid)
+        else:  # every round left rows over the pace cap: the next scale, or no program
+            last = []
+            continue
         if timed.status != Status.OK:
-            failure = timed.message
             if timed.status == Status.INFEASIBLE:  # no timing of this path exists: tighter limits won't help
                 break
             continue
-        check_program(cell, timed.duration_s, "the re-timed program")  # before it is checked and written
-        program = program_of_joints(cell, timed.joints_deg)
-        last = verify_program(cell, program)
         geometric = [v for v in last if v.kind not in TIMING_KINDS]
         if geometric:  # the path itself is off (distance, goal, range): no timing will fix it
             failure = "the timed path breaks what timing cannot fix: " + "; ".join(

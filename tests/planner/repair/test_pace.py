@@ -74,3 +74,18 @@ def test_on_a_kept_path_the_cap_is_the_same_float_as_max_one_and_programmed_over
         want = np.minimum(np.maximum(1.0, np.where(speeds > 0, np.array(v) / speeds, np.inf)).min(axis=1), PACE_MAX)
     assert np.array_equal(pace_cap(speeds, v), want)
     assert np.array_equal(pace_cap(speeds, v, speeds.copy()), want)
+
+
+def test_pace_lowered_lowers_only_the_pieces_a_row_over_its_cap_covers():
+    from coordmotion.limits.tolerances import PACE_ROW_SLACK
+    from coordmotion.planner.repair.pace import pace_lowered
+
+    grid = np.arange(6.0)                      # 5 raw pieces of 1 s
+    pace = np.full(5, 2.0)
+    path_s = np.array([0.0, 0.5, 1.5, 3.5, 4.5])  # row 3 covers pieces 1..3, row 4 pieces 3..4
+    use = np.array([0.5, 1.0, 1.0 + PACE_ROW_SLACK / 2, 1.01, 0.9])  # only row 3 is over its slack
+    got = pace_lowered(pace, use, path_s, grid)
+    want = np.array([2.0, 2.0 * (1 - PACE_ROW_SLACK) / 1.01, 2.0 * (1 - PACE_ROW_SLACK) / 1.01,
+                     2.0 * (1 - PACE_ROW_SLACK) / 1.01, 2.0])
+    assert np.allclose(got, want, rtol=0, atol=1e-15)
+    assert pace_lowered(pace, np.minimum(use, 1.0), path_s, grid) is pace  # nothing over: unchanged
