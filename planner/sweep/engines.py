@@ -361,15 +361,14 @@ def check_engine(scheduler: str | None, connect_timeout: float = CONNECT_TIMEOUT
     check_memory()
     if scheduler is None:
         return
-    try:
-        import distributed  # noqa: F401
+    try:  # the cluster extra: optional
+        from distributed.comm import parse_address
+        from distributed.comm.addressing import parse_host_port
     except ImportError:
         raise CellError("--scheduler: needs Dask distributed; install it with "
                         "pip install coordmotion[cluster]") from None
     if scheduler == "local":
         return
-    from distributed.comm import parse_address
-    from distributed.comm.addressing import parse_host_port
 
     try:
         scheme, where = parse_address(scheduler)

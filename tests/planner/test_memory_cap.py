@@ -160,7 +160,7 @@ def test_running_out_of_memory_during_a_run_is_exit_2_with_the_figures(monkeypat
     def plan(*args, **kwargs):
         raise raised
 
-    monkeypatch.setattr(planner.pipeline, "plan", plan)
+    monkeypatch.setattr(coordmotion.planner.pipeline, "plan", plan)
     monkeypatch.setattr(cli, "_address_space_limited", lambda: True)
     assert cli.main(["check", "--quiet", str(PAPER_CELL)]) == 2
     message = capsys.readouterr().err.strip()

@@ -209,7 +209,7 @@ def test_a_point_out_of_memory_is_an_error_row_and_the_sweep_still_finishes(work
     def no_memory(*args, **kwargs):
         raise MemoryError
 
-    monkeypatch.setattr(planner.pipeline, "plan", no_memory)
+    monkeypatch.setattr(coordmotion.planner.pipeline, "plan", no_memory)
     sweep = work / write_sweep(work, 'key = "robots.B.speed"\nvalues = [100.0, 200.0]')
     code = cli.main(["sweep", str(sweep), "--out", str(work / "out"), "--workers", "0", "--quiet"])
     out, err = capsys.readouterr()
