@@ -12,8 +12,9 @@ Exit status: 0 all go, 1 any no-go, 2 input error (the message names the file an
 ``check --workers`` worker process that died.
 
 Output folders are the tool's alone: ``plan --out DIR`` writes only into a DIR that does not
-exist, is empty, or holds a previous plan's output (its ``.coordmotion`` marker lists the files);
-``--force`` writes into any folder, replacing only the tool's own files there.
+exist, is empty, or holds a previous plan's output (its ``.coordmotion`` marker lists the files
+with their sizes and sha256); ``--force`` writes into any folder, replacing only the tool's own
+files there. No output path may be an input of the run (planner/export/paths.py).
 """
 
 from __future__ import annotations
@@ -136,16 +137,17 @@ def _check(args) -> int:
     from planner.sweep.batch import check_batch, parse_workers
 
     workers = parse_workers(args.workers)  # like a bad --junit path: before any work
-    if args.junit:  # a JUnit path that cannot work stops the batch before any work
-        from planner.export import check_output_file
+    if args.junit:  # a JUnit path that cannot work (or is an input) stops the batch before any work
+        from planner.export import Named, check_output_file
 
-        check_output_file(args.junit)
+        junit_rule = ("--junit", [Named("the cell", c) for c in args.cells])
+        check_output_file(args.junit, *junit_rule)
     cases = check_batch(args.cells, repair=not args.no_repair, workers=workers, progress=_progress(args),
                         clock=_clock)
     if args.junit:  # before stdout: a file that cannot be written is an error with nothing printed
         from planner.export import write_file
 
-        _writing(args.junit, lambda: write_file(args.junit, to_junit(cases)))
+        _writing(args.junit, lambda: write_file(args.junit, to_junit(cases), *junit_rule))
     for c in cases:  # the one-line message of each invalid cell, where people look for errors
         if c.plan is None:
             print(f"error: {c.error}", file=sys.stderr)
@@ -181,7 +183,7 @@ def _plan(args) -> int:
     from pathlib import Path
 
     from planner.cell import load_cell, shown_path
-    from planner.export import check_output_folder, plan_files, write_folder
+    from planner.export import Named, check_output_folder, plan_files, write_folder
     from planner.pipeline import plan
     from planner.report import to_text
 
@@ -189,7 +191,8 @@ def _plan(args) -> int:
         raise InputError("--out: expected a folder name, got an empty one")
     out = Path(args.out)
     cell = load_cell(args.cell)
-    check_output_folder(out, force=args.force)  # before the work; again when writing
+    # before the work (no file of DIR is the cell; DIR may take a plan); again when writing
+    _writing(out, lambda: check_output_folder(out, force=args.force, inputs=[Named("the cell", args.cell)]))
     p = plan(cell, repair=not args.no_repair, progress=_progress(args))
     files = plan_files(p)
     _writing(out, lambda: write_folder(out, files, force=args.force))

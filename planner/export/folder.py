@@ -1,30 +1,43 @@
 """Writing files: a plan's outputs into a folder that appears whole or not at all.
 
-Only this module writes files (docs/cell-format.md, "Output folder"). :func:`write_folder` builds everything in a temporary sibling
-folder and renames it into place at the end, so a bad input, a failed run or a killed process
-never leaves a partial output folder. It writes only into a folder that is new, empty or a
-previous output of this tool (marked by :data:`MARKER`), and never deletes a file it did not
-write; output files are regular files only (:func:`check_output_file`).
+Only this module writes a plan's files (docs/cell-format.md, "Output folder"). :func:`write_folder`
+builds everything in a hidden sibling folder and swaps it into place at the end, so a bad
+input, a failed run or a killed process never leaves a partial output folder. It writes only
+into a folder that is new, empty or a previous output of this tool: one whose marker
+(:data:`MARKER`, :mod:`~planner.export.marker`) proves every file there the tool's by its size
+and sha256. It never deletes or replaces a file the marker does not prove; ``--force`` adds
+the tool's files beside the user's ones but never replaces a user's file of the same name.
+Hidden temporary files of a killed run (:mod:`~planner.export.paths`) are removed by the next
+run into that folder. Output files are regular files only (:func:`check_output_file`).
 """
 
 from __future__ import annotations
 
 import contextlib
+import ctypes
+import errno
 import fcntl
-import hashlib
 import json
 import os
 import shutil
 import stat
 import tempfile
+from dataclasses import dataclass
 from pathlib import Path
 
-
-from planner.cell import open_bounded, shown_path, shown_text
+from planner.cell import shown_path, shown_text
 from planner.export import kawasaki, plots
 from planner.export.csv import csv_text
+from planner.export.marker import (PLAN_MARKER, listed, marker_text, proof_of, proven, read_marker,
+                                   tool_marker_listing)
+from planner.export.paths import (Named, OutputFolderError, check_apart, hidden_stem, leftover_pid,
+                                  process_gone)
 from planner.report.json import to_dict
 from planner.types import Plan
+
+__all__ = ["MARKER", "OutputFolderError", "PLAN_NAMES", "check_output_file", "check_output_folder",
+           "write_folder", "write_file", "write_plan"]
+
 
 def plan_files(plan: Plan) -> dict[str, str | bytes]:
     """Every output file of a plan: name -> content."""
@@ -47,110 +60,157 @@ def extra_files(plan: Plan) -> dict[str, str | bytes]:
     return out
 
 
-#: The file that marks a folder as this tool's output; it lists the files the tool wrote there,
-#: so a later plan replaces exactly those and nothing of the user's.
-MARKER = ".coordmotion"
-_MARKER_TOOL = "coordmotion plan output"
+#: The file that marks a folder as this tool's output; it lists the files the tool wrote there
+#: with their sizes and sha256, so a later plan replaces exactly those and nothing of the user's.
+MARKER = PLAN_MARKER
+_MARKER_HEAD = {"tool": "coordmotion plan output", "format": 2}
+#: Every name a plan may write (plan_files): checked before the work, whichever a cell gets.
+PLAN_NAMES = ("raw.csv", "report.json", "program.csv", "A.as", "B.as", "clearance.png", "joints.png", "xy.png")
 
 
-class OutputFolderError(ValueError):
-    """An output folder the tool may not write into (it holds files that are not the tool's)."""
+def _marker(folder: Path) -> dict | None:
+    data = read_marker(folder, MARKER)
+    return data if data is not None and data.get("tool") == _MARKER_HEAD["tool"] else None
 
 
-def _hidden_stem(out: Path) -> str:
-    """A short hidden name for ``out``'s temporary siblings: a 240-character folder name plus a
-    process id and a random tail would pass the 255-byte name limit of most file systems."""
-    return ".cm-" + hashlib.sha1(os.fsencode(out.name)).hexdigest()[:12]
+@dataclass(frozen=True)
+class Survey:
+    """What an existing folder holds, for the folder rule."""
+
+    marked: bool  # a marker of this tool is there
+    ours: frozenset[str]  # the files its marker proves (size and sha256 as written)
+    unproven: tuple[str, ...]  # files it lists that no longer have the listed content
+    foreign: tuple[str, ...]  # every other entry (the user's), sorted; leftovers excluded
+
+
+def survey(folder: Path) -> Survey:
+    marker = _marker(folder)
+    ours = proven(folder, marker)
+    foreign = tuple(n for n in sorted(os.listdir(folder)) if n not in ours and leftover_pid(n) is None
+                    and not (n == MARKER and marker is not None))
+    names = listed(marker)
+    return Survey(marker is not None, frozenset(ours), tuple(n for n in foreign if n in names), foreign)
 
 
 def marked_files(folder: Path) -> list[str] | None:
-    """The file names a previous plan wrote into ``folder`` (from its marker), or None."""
-    try:
-        data = json.loads(_read_small(folder / MARKER))
-    except (OSError, ValueError):
-        return None
-    if not isinstance(data, dict) or data.get("tool") != _MARKER_TOOL or not isinstance(data.get("files"), list):
-        return None
-    return [f for f in data["files"] if isinstance(f, str) and f and "/" not in f and f not in (".", "..")]
-
-
-def _read_small(path: Path) -> str:
-    # a marker is a few hundred bytes; a huge one, a FIFO or a device there is not ours
-    return open_bounded(path, 64 * 1024, "a marker file").decode("utf-8")
+    """The files of ``folder`` its marker proves this tool's, or None where there is no marker."""
+    marker = _marker(Path(folder))
+    return None if marker is None else sorted(proven(Path(folder), marker))
 
 
 def foreign_entries(folder: Path) -> list[str]:
     """Names in ``folder`` that this tool did not write (all of them if there is no marker)."""
-    names = sorted(os.listdir(folder))
-    ours = marked_files(folder)
-    if ours is None:
-        return names
-    return [n for n in names if n != MARKER and n not in ours]
+    return list(survey(Path(folder)).foreign)
 
 
-def check_output_folder(out_dir: str | Path, force: bool = False) -> None:
-    """Raise :class:`OutputFolderError` unless ``out_dir`` may receive a plan: it does not exist,
-    is empty, or holds only a previous plan's files (``force``: anything, only ours replaced)."""
-    out = Path(out_dir)
+def _target(out_dir: str | Path) -> Path:
+    """The folder written: absolute; a link to a folder is written through (the link stays)."""
+    out = Path(os.path.abspath(out_dir))
+    if out.is_symlink() and out.is_dir():
+        out = out.resolve()
+    return out
+
+
+def _check_path(out: Path, shown: Path) -> None:
     if os.path.lexists(out) and not out.exists():
-        raise OutputFolderError(f"{shown_path(out)}: a broken symbolic link; expected a folder for the output files")
+        raise OutputFolderError(f"{shown_path(shown)}: a broken symbolic link; expected a folder for the output files")
     if not out.exists():
         for parent in out.parents:  # the first existing ancestor must be a folder
             if parent.exists():
                 if not parent.is_dir():
-                    raise OutputFolderError(f"{shown_path(out)}: {shown_path(parent)} is a file, not a folder; "
+                    raise OutputFolderError(f"{shown_path(shown)}: {shown_path(parent)} is a file, not a folder; "
                                             "expected a folder path for the output files")
                 break
         return
     if not out.is_dir():
-        raise OutputFolderError(f"{shown_path(out)}: exists and is not a folder; expected a folder for the output files")
-    if force:
-        return
-    foreign = foreign_entries(out)
-    if foreign:
-        what = "holds files this tool did not write" if marked_files(out) is not None else \
+        raise OutputFolderError(f"{shown_path(shown)}: exists and is not a folder; expected a folder for the output files")
+
+
+def _refuse(shown: Path, s: Survey, force: bool, names) -> None:
+    """Raise unless a folder surveyed as ``s`` may receive ``names`` (see check_output_folder)."""
+    if not force:
+        if not s.foreign:
+            return
+        first, n = shown_text(s.foreign[0]), len(s.foreign)
+        if s.unproven:
+            raise OutputFolderError(
+                f"{shown_path(shown)}: {shown_text(s.unproven[0])} is listed by the .coordmotion marker but is "
+                "not the file this tool wrote (its size or sha256 differ): it is kept; move it away or "
+                "choose a new or empty folder")
+        what = "holds files this tool did not write" if s.marked else \
             "is not empty and is not a previous plan output (no .coordmotion marker)"
         raise OutputFolderError(
-            f"{shown_path(out)}: {what} (e.g. {shown_text(foreign[0])!s}, {len(foreign)} in all); "
+            f"{shown_path(shown)}: {what} (e.g. {first}, {n} in all); "
             "choose a new or empty folder, or add --force to replace only this tool's files there")
+    clash = [n for n in (*names, MARKER) if n in s.foreign]
+    if clash:
+        raise OutputFolderError(
+            f"{shown_path(shown)}: --force replaces only files this tool wrote, and "
+            f"{shown_text(clash[0])} is not one (no .coordmotion marker proves it by its size and sha256; "
+            f"{len(clash)} such in all: {', '.join(shown_text(c) for c in clash[:4])}): it is kept; "
+            "move it away or choose another folder")
+
+
+def check_output_folder(out_dir: str | Path, force: bool = False, names=PLAN_NAMES,
+                        inputs: tuple[Named, ...] | list[Named] = ()) -> None:
+    """Raise :class:`OutputFolderError` unless ``out_dir`` may receive a plan: it does not exist,
+    is empty, or holds only a previous plan's files (``force``: other files too, but none of the
+    ``names`` the plan may write unless the marker proves it the tool's). None of its files may
+    be one of ``inputs`` (:func:`~planner.export.paths.check_apart`)."""
+    shown = Path(out_dir)
+    out = _target(out_dir)
+    _check_path(out, shown)
+    if inputs:
+        check_apart([Named(f"--out's {n}", out / n) for n in (*names, MARKER)], list(inputs), streams=False)
+    if not out.is_dir():
+        return
+    with _parent_lock(out.parent, shared=True):  # not while another plan swaps the folder
+        if not out.is_dir():
+            return
+        s = survey(out)
+    _refuse(shown, s, force, names)
 
 
 def write_folder(out_dir: str | Path, files: dict[str, str | bytes], force: bool = False) -> None:
-    """Write ``files`` into ``out_dir``: all of them appear at once, or none; nothing else there
-    is ever deleted.
+    """Write ``files`` into ``out_dir``: all of them appear at once, or none; nothing of the
+    user's is ever deleted or replaced.
 
-    A new, empty or previous-output folder is built as a hidden sibling and renamed into place
-    (the previous one renamed away first; only its own files are removed, anything that
-    appeared there meanwhile is moved back). With ``force`` a folder holding other files keeps
-    them: each of our files is replaced on its own, stale files of ours are removed. Concurrent
-    plans into one folder take turns under a lock on the parent folder.
+    A new, empty or previous-output folder is built as a hidden sibling and swapped into place
+    (the previous one's proven files are then removed; anything that appeared there meanwhile is
+    moved back). With ``force`` a folder holding other files keeps them: each of our files is
+    replaced on its own, stale files of ours are removed. Concurrent plans into one folder take
+    turns under a lock on the parent folder.
     """
-    out = Path(os.path.abspath(out_dir))
-    if out.is_symlink() and out.is_dir():
-        out = out.resolve()  # the target is written; the link stays a link
-    check_output_folder(out, force)
+    shown = Path(out_dir)
+    out = _target(out_dir)
+    _check_path(out, shown)
+    if MARKER in files:
+        raise ValueError(f"{MARKER}: written by write_folder itself")
+    proofs = {name: [proof_of(content)] for name, content in files.items()}
+    marker = marker_text(_MARKER_HEAD, proofs)
     out.parent.mkdir(parents=True, exist_ok=True)
-    files = {**files, MARKER: json.dumps({"tool": _MARKER_TOOL, "files": sorted(files)}, indent=1) + "\n"}
-    with _parent_lock(out.parent):
-        check_output_folder(out, force)  # again: another plan may have written meanwhile
-        _remove_stale_partials(out)
-        if out.exists() and foreign_entries(out):  # --force onto a folder with the user's files
-            _replace_in_place(out, files)
+    with _parent_lock(out.parent, shared=False):
+        _clean_leftovers(out)
+        _check_path(out, shown)  # again: another process may have changed it meanwhile
+        s = survey(out) if out.is_dir() else None
+        if s is not None:
+            _refuse(shown, s, force, files)
+        if s is not None and s.foreign:  # --force onto a folder with the user's files
+            _replace_in_place(out, files, s, proofs)
             return
-        tmp = Path(tempfile.mkdtemp(prefix=f"{_hidden_stem(out)}.{os.getpid()}.", suffix=".partial", dir=out.parent))
+        tmp = Path(tempfile.mkdtemp(prefix=f"{hidden_stem(out.name)}.{os.getpid()}.", suffix=".partial",
+                                    dir=out.parent))
         try:
-            _write_files(tmp, files)
+            _write_files(tmp, {**files, MARKER: marker})
             os.chmod(tmp, 0o755)
-            if out.exists():
-                old = Path(tempfile.mkdtemp(prefix=f"{_hidden_stem(out)}.{os.getpid()}.", suffix=".old", dir=out.parent))
-                os.replace(out, old)  # an empty folder is replaced by rename(2)
-                os.replace(tmp, out)
-                _drop_previous(old, out)
-            else:
-                os.replace(tmp, out)
+            if s is None:
+                os.rename(tmp, out)
+                return
+            previous = _swap(tmp, out)
         except BaseException:
-            shutil.rmtree(tmp, ignore_errors=True)
+            shutil.rmtree(tmp, ignore_errors=True)  # not yet in place: half built or complete, ours
             raise
+        _drop_previous(previous, out)
 
 
 def write_plan(plan: Plan, out_dir: str | Path, force: bool = False) -> dict[str, str | bytes]:
@@ -162,76 +222,133 @@ def write_plan(plan: Plan, out_dir: str | Path, force: bool = False) -> dict[str
 
 
 def _write_files(folder: Path, files: dict[str, str | bytes]) -> None:
-    for name, content in files.items():
-        mode = "wb" if isinstance(content, bytes) else "w"
-        with open(folder / name, mode, **({} if mode == "wb" else {"encoding": "utf-8", "newline": "\n"})) as f:
-            f.write(content)
+    for name, content in files.items():  # the marker last: a folder without it is half built
+        with open(folder / name, "wb") as f:
+            f.write(content if isinstance(content, bytes) else content.encode("utf-8"))
+
+
+# renameat2(2) with RENAME_EXCHANGE swaps two folders in one step (Linux 3.15, glibc 2.28)
+_AT_FDCWD = -100
+_RENAME_EXCHANGE = 2
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Swap the folders ``a`` and ``b`` atomically; False where the system cannot."""
+    try:
+        renameat2 = ctypes.CDLL(None, use_errno=True).renameat2
+    except (AttributeError, OSError):
+        return False
+    if renameat2(_AT_FDCWD, os.fsencode(a), _AT_FDCWD, os.fsencode(b), _RENAME_EXCHANGE) == 0:
+        return True
+    err = ctypes.get_errno()
+    if err in (errno.EINVAL, errno.ENOSYS, errno.ENOTSUP, errno.EOPNOTSUPP):
+        return False
+    raise OSError(err, os.strerror(err), os.fspath(b))
+
+
+def _swap(tmp: Path, out: Path) -> Path:
+    """Put the complete folder ``tmp`` at ``out``; returns where the previous ``out`` is now.
+    One atomic exchange where the system has it, so ``out`` is never missing; else two renames
+    (a kill between them leaves the previous output in a hidden ``.old``, which the next run puts
+    back or removes: :func:`_clean_leftovers`)."""
+    if _exchange(tmp, out):
+        return tmp
+    old = Path(tempfile.mkdtemp(prefix=f"{hidden_stem(out.name)}.{os.getpid()}.", suffix=".old", dir=out.parent))
+    os.replace(out, old)  # an empty folder is replaced by rename(2)
+    os.replace(tmp, out)
+    return old
 
 
 def _drop_previous(old: Path, out: Path) -> None:
-    """Remove a previous output renamed to ``old``: its own files only; anything else (a file
-    someone put there after the check) goes back into ``out``, or stays in ``old`` on a clash."""
-    ours = set(marked_files(old) or ()) | {MARKER}
+    """Remove a previous output moved to ``old``: the files its marker proves and its own
+    leftovers; anything else (a file someone put there after the check) goes back into ``out``,
+    or stays in ``old`` on a clash (never deleted)."""
+    marker = _marker(old)
+    ours = proven(old, marker)
     for name in os.listdir(old):
         entry = old / name
-        if name in ours and entry.is_file() and not entry.is_symlink():
+        if name == MARKER and marker is not None:
+            continue  # last: until then the folder says what is ours
+        if (name in ours or leftover_pid(name) is not None) and entry.is_file() and not entry.is_symlink():
             entry.unlink()
-        elif not os.path.lexists(out / name):
+        elif out.is_dir() and not os.path.lexists(out / name):
             os.rename(entry, out / name)
+    if marker is not None and len(os.listdir(old)) == 1:
+        (old / MARKER).unlink()
     try:
         old.rmdir()
     except OSError:
         pass  # a clash: kept, never deleted
 
 
-def _replace_in_place(out: Path, files: dict[str, str | bytes]) -> None:
-    """--force into a folder with other files: each file of ours atomically, the user's kept."""
-    previous = set(marked_files(out) or ())
+def _clean_leftovers(out: Path) -> None:
+    """Remove what killed runs for ``out`` left (processes gone): a half-built folder beside
+    ``out`` (all ours), a previous output moved aside (put back where ``out`` is missing, else
+    its proven files removed) and half-written files inside ``out``."""
+    stem = hidden_stem(out.name)
+    stale = []
+    for entry in sorted(out.parent.glob(f"{stem}.*")):
+        pid = leftover_pid(entry.name)
+        if pid is not None and process_gone(pid) and entry.is_dir() and not entry.is_symlink():
+            stale.append(entry)
+    for entry in sorted(stale, key=lambda e: not e.name.endswith(".old")):  # a previous output first
+        if _marker(entry) is None:  # half built: every file in it is ours
+            shutil.rmtree(entry, ignore_errors=True)
+        elif not os.path.lexists(out) and not survey(entry).foreign:
+            os.rename(entry, out)  # the previous output, whole, back in place
+        else:
+            _drop_previous(entry, out)
+    if out.is_dir() and not out.is_symlink():
+        for name in os.listdir(out):
+            pid = leftover_pid(name)
+            entry = out / name
+            if pid is not None and process_gone(pid) and entry.is_file() and not entry.is_symlink():
+                entry.unlink()
+
+
+def _replace_in_place(out: Path, files: dict[str, str | bytes], s: Survey, proofs: dict) -> None:
+    """--force into a folder with other files: each file of ours atomically, the user's kept.
+    The marker lists the old and the new content of each file while they are replaced, so a
+    kill at any point leaves only files it proves."""
+    before = listed(_marker(out))
+    old = {name: before[name] for name in s.ours}
+    during = {name: old.get(name, []) + proofs.get(name, []) for name in {*old, *proofs}}
+    _write_atomic(out / MARKER, marker_text(_MARKER_HEAD, during))
     for name, content in files.items():
-        if name != MARKER:
-            _write_atomic(out / name, content)
-    for name in previous - set(files):
-        stale = out / name
-        if stale.is_file() and not stale.is_symlink():
-            stale.unlink()
-    _write_atomic(out / MARKER, files[MARKER])  # last: the marker lists what is there
+        _write_atomic(out / name, content)
+    for name in s.ours - set(files):
+        (out / name).unlink(missing_ok=True)
+    _write_atomic(out / MARKER, marker_text(_MARKER_HEAD, proofs))
 
 
 @contextlib.contextmanager
-def _parent_lock(parent: Path):
-    """An exclusive lock on the parent folder itself (no lock file left behind)."""
+def _parent_lock(parent: Path, shared: bool):
+    """A lock on the parent folder itself (no lock file left behind): exclusive to write,
+    shared to look."""
     fd = os.open(parent, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
     try:
-        fcntl.flock(fd, fcntl.LOCK_EX)
+        fcntl.flock(fd, fcntl.LOCK_SH if shared else fcntl.LOCK_EX)
         yield
     finally:
         os.close(fd)  # closing releases the lock
 
 
-def _remove_stale_partials(out: Path) -> None:
-    """Remove the half-written folders of earlier runs for ``out`` whose process is gone."""
-    stem = _hidden_stem(out)
-    for partial in out.parent.glob(f"{stem}.*.partial"):
-        try:
-            pid = int(partial.name[len(stem) + 1:].split(".")[0])
-            os.kill(pid, 0)  # still running: leave it alone
-        except ProcessLookupError:
-            shutil.rmtree(partial, ignore_errors=True)
-        except (ValueError, PermissionError):
-            continue
-
-
 def partial_name(out: str | Path, pid: int, tail: str) -> str:
     """The hidden name a writer with process ``pid`` gives its half-written copy of ``out``."""
-    return f"{_hidden_stem(Path(os.path.abspath(out)))}.{pid}.{tail}.partial"
+    return f"{hidden_stem(Path(os.path.abspath(out)).name)}.{pid}.{tail}.partial"
 
 
-def check_output_file(path: str | Path) -> None:
+def check_output_file(path: str | Path, role: str = "the output file",
+                      inputs: tuple[Named, ...] | list[Named] = ()) -> None:
     """Raise OutputFolderError unless ``path`` can be a regular output file: a device, a FIFO
-    or a folder there is never replaced."""
+    or a folder there is never replaced; nor one of ``inputs``, standard output or error, or a
+    file of the tool's output folders (one their marker lists). A symbolic link is written
+    through (:func:`write_file`); a broken one is refused."""
     path = Path(path)
     if str(path) in ("", "."):
         raise OutputFolderError(f"{shown_path(path)!s}: expected a file name")
+    if os.path.lexists(path) and not os.path.exists(path):
+        raise OutputFolderError(f"{shown_path(path)}: a broken symbolic link; expected a file name for the output")
     try:
         st = os.stat(path)
     except FileNotFoundError:
@@ -246,6 +363,13 @@ def check_output_file(path: str | Path) -> None:
             if not parent.is_dir():
                 raise OutputFolderError(f"{shown_path(path)}: {shown_path(parent)} is a file, not a folder")
             break
+    check_apart([Named(role, path)], list(inputs))
+    real = Path(os.path.realpath(path))
+    marker = tool_marker_listing(real)
+    if marker is not None:
+        raise OutputFolderError(f"{shown_path(path)}: is a file of the output folder {shown_path(real.parent)} "
+                                f"(its {marker} marker lists it); writing it would break that output: "
+                                "expected a file outside the tool's output folders")
 
 
 def _kind(mode: int) -> str:
@@ -260,22 +384,42 @@ def _kind(mode: int) -> str:
     return "a special file"
 
 
-def write_file(path: str | Path, content: str) -> None:
+def write_file(path: str | Path, content: str, role: str = "the output file",
+               inputs: tuple[Named, ...] | list[Named] = ()) -> None:
     """Write one text file atomically (a temporary sibling renamed into place); only ever a
-    regular file (see :func:`check_output_file`)."""
-    check_output_file(path)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    _write_atomic(path, content)
+    regular file (see :func:`check_output_file`). A symbolic link is written through: its target
+    is replaced, the link stays a link."""
+    check_output_file(path, role, inputs)
+    target = Path(os.path.realpath(path))
+    target.parent.mkdir(parents=True, exist_ok=True)
+    remove_leftovers_of(target)
+    _write_atomic(target, content)
 
 
-def _write_atomic(path: Path, content: str | bytes) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=_hidden_stem(path) + ".", dir=path.parent)
+def remove_leftovers_of(path: Path) -> None:
+    """Remove the hidden half-written copies of the file ``path`` that killed writers left."""
+    for entry in path.parent.glob(f"{hidden_stem(path.name)}.*.partial"):
+        pid = leftover_pid(entry.name)
+        if pid is not None and process_gone(pid) and entry.is_file() and not entry.is_symlink():
+            entry.unlink(missing_ok=True)
+
+
+def write_atomic(path: Path, content: str | bytes, durable: bool = False) -> None:
+    """Write the file ``path`` so that a kill leaves the old one or the new one, never half: a
+    hidden temporary sibling (named for :func:`remove_leftovers_of`) renamed into place;
+    ``durable``: fsynced before the rename."""
+    fd, tmp = tempfile.mkstemp(prefix=f"{hidden_stem(path.name)}.{os.getpid()}.", suffix=".partial", dir=path.parent)
     try:
         with os.fdopen(fd, "wb") as f:
             f.write(content if isinstance(content, bytes) else content.encode("utf-8"))
+            if durable:
+                f.flush()
+                os.fsync(f.fileno())
         os.chmod(tmp, 0o644)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+_write_atomic = write_atomic

@@ -39,7 +39,7 @@ def best_grid(sweep: Sweep, rows: list[PointResult], plot_axes: tuple[int, ...])
     return duration, label
 
 
-def write_map(path: Path, sweep: Sweep, rows: list[PointResult], plot_axes: tuple[int, ...]) -> None:
+def write_map(path, sweep: Sweep, rows: list[PointResult], plot_axes: tuple[int, ...]) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -103,7 +103,7 @@ def write_map(path: Path, sweep: Sweep, rows: list[PointResult], plot_axes: tupl
                       loc="upper left", bbox_to_anchor=(1.25, 1.0), fontsize=8)
     ax.set_title(title, fontsize=10)
     fig.subplots_adjust(left=0.1, right=0.78 if len(plot_axes) > 1 else 0.95, bottom=0.1, top=0.92)
-    fig.savefig(path, dpi=_DPI, metadata={"Software": None})
+    fig.savefig(path, dpi=_DPI, format="png", metadata={"Software": None})
     plt.close(fig)
 
 

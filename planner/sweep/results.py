@@ -7,7 +7,9 @@ points that are missing; the final files are a function of the sweep file and th
 so they are the same as an uninterrupted run's.
 
 Nothing is overwritten: the folder must be new, empty, or one this sweep wrote (a marker records
-the sweep file's and the base cell's hash); a folder holding anything else is refused.
+the sweep file's and the base cell's hash, and every file the sweep wrote there with its size
+and sha256); a folder holding anything else is refused and nothing in it is removed but the
+sweep's own hidden temporary files.
 """
 
 from __future__ import annotations
@@ -19,19 +21,24 @@ import os
 from pathlib import Path
 
 from planner.cell import CellError
+from planner.export import Named, check_apart, write_atomic
+from planner.export.marker import SWEEP_MARKER, listed, marker_text, proof_of, proof_of_file, proven, read_marker
+from planner.export.paths import leftover_pid, process_gone
 from planner.sweep.point import PointResult
 from planner.sweep.spec import Sweep
 
-MARKER = ".coordmotion-sweep.json"
+MARKER = SWEEP_MARKER
 JOURNAL = ".coordmotion-sweep.journal"
-MARKER_FORMAT = "coordmotion.sweep/1"
+#: Format 2: the marker proves each file the sweep wrote by its size and sha256 (format 1 did not).
+MARKER_FORMAT = "coordmotion.sweep/2"
 RESULTS_CSV = "results.csv"
 RESULTS_PARQUET = "results.parquet"
 SUMMARY = "summary.txt"
 BEST = "best.toml"
 MAP = "map.png"
 OUR_FILES = {MARKER, JOURNAL, RESULTS_CSV, RESULTS_PARQUET, SUMMARY, BEST, MAP}
-_TMP_SUFFIX = ".partial"
+#: The files the sweep appends to: its own while they start with the bytes the marker lists.
+GROWING = frozenset({JOURNAL, RESULTS_CSV})
 RESULT_COLUMNS = ("verdict", "duration_s", "raw_duration_s", "max_distance_error_mm", "binding",
                   "worst_use", "reason")
 
@@ -41,40 +48,96 @@ def columns(sweep: Sweep) -> list[str]:
     return ["point", *(a.key for a in sweep.axes), *RESULT_COLUMNS]
 
 
-def open_folder(out: Path, sweep: Sweep) -> dict[int, PointResult]:
-    """Make ``out`` ready for ``sweep`` and return the points it already holds (index -> row)."""
-    if out.exists() and not out.is_dir():
-        raise CellError(f"{out}: --out: exists and is not a folder; expected a folder for the sweep's files")
+def check_apart_from_inputs(out: Path, sweep_path: str | Path, sweep: Sweep) -> None:
+    """No file of the sweep's folder is the sweep file or its base cell (exit 2 naming both)."""
+    check_apart([Named(f"--out's {name}", out / name) for name in sorted(OUR_FILES)],
+                [Named("the sweep file", sweep_path), Named("the sweep's base cell", sweep.cell_path)],
+                streams=False)
+
+
+def check_folder(out: Path, sweep: Sweep) -> bool:
+    """Raise CellError unless ``out`` may take ``sweep``'s files: new, empty, or this sweep's
+    folder, every file in it proven the sweep's by its marker (the rule of a plan's folder; a
+    hidden temporary file of a killed run aside). True where it holds this sweep's marker."""
+    if os.path.lexists(out) and not out.exists():
+        raise CellError(f"{out}: --out: a broken symbolic link; expected a folder for the sweep's files")
     if not out.exists():
-        try:
-            out.mkdir(parents=True)
-        except OSError as exc:
-            raise CellError(f"{out}: --out: cannot make the folder ({exc.strerror or exc})") from None
-    entries = sorted(os.listdir(out))
-    if MARKER not in entries:
+        return False
+    if not out.is_dir():
+        raise CellError(f"{out}: --out: exists and is not a folder; expected a folder for the sweep's files")
+    entries = [e for e in sorted(os.listdir(out)) if leftover_pid(e) is None]
+    marker = read_marker(out, MARKER)
+    if marker is None:
         if entries:
             raise CellError(f"{out}: --out: the folder holds files this sweep did not write "
                             f"({', '.join(entries[:3])}{', ...' if len(entries) > 3 else ''}); "
                             "expected a new or empty folder, or one of this sweep's to resume")
-        write_atomic(out / MARKER, json.dumps({"format": MARKER_FORMAT, "sweep": sweep.path,
-                                                "digest": sweep.digest}, indent=2) + "\n")
-        return {}
-    try:
-        marker = json.loads((out / MARKER).read_text(encoding="utf-8"))
-    except (OSError, ValueError) as exc:
-        raise CellError(f"{out / MARKER}: unreadable ({exc}); expected this sweep's marker") from None
-    if not isinstance(marker, dict) or marker.get("digest") != sweep.digest:
+        return False
+    if marker.get("format") != MARKER_FORMAT or marker.get("digest") != sweep.digest:
         raise CellError(f"{out}: --out: the folder holds the results of another sweep file or base "
-                        f"cell ({marker.get('sweep') if isinstance(marker, dict) else '?'}); expected "
+                        f"cell, or of an earlier version of this tool ({marker.get('sweep')}); expected "
                         "the same sweep file and cell to resume, or a new folder")
-    strangers = [e for e in entries if e not in OUR_FILES and not e.endswith(_TMP_SUFFIX)]
+    ours = proven(out, marker, GROWING)
+    strangers = [e for e in entries if e != MARKER and e not in ours]
     if strangers:
-        raise CellError(f"{out}: --out: the folder also holds files this sweep did not write "
-                        f"({', '.join(strangers[:3])}); move them away or use a new folder")
-    for e in entries:
-        if e.endswith(_TMP_SUFFIX):  # a final file that a kill cut short
+        listed_ = [e for e in strangers if e in listed(marker)]
+        why = (f"{listed_[0]} is listed by the marker but is not the file this sweep wrote (its size "
+               "or sha256 differ)" if listed_ else "the folder also holds files this sweep did not write")
+        raise CellError(f"{out}: --out: {why} ({', '.join(strangers[:3])}); nothing is removed: "
+                        "move them away or use a new folder")
+    return True
+
+
+def open_folder(out: Path, sweep: Sweep) -> dict[int, PointResult]:
+    """Make ``out`` ready for ``sweep`` and return the points it already holds (index -> row):
+    the one call that makes the folder, after every check of the run's inputs."""
+    if not check_folder(out, sweep):
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise CellError(f"{out}: --out: cannot make the folder ({exc.strerror or exc})") from None
+        check_folder(out, sweep)  # still empty: nobody wrote meanwhile
+        _save_marker(out, sweep, {})
+    for e in os.listdir(out):  # a final file that a kill cut short: hidden, with a dead writer's id
+        pid = leftover_pid(e)
+        if pid is not None and process_gone(pid) and (out / e).is_file():
             os.unlink(out / e)
     return _read_journal(out / JOURNAL, sweep.size)
+
+
+def _save_marker(out: Path, sweep: Sweep, proofs: dict) -> None:
+    head = {"format": MARKER_FORMAT, "sweep": sweep.path, "digest": sweep.digest}
+    write_atomic(out / MARKER, marker_text(head, proofs), durable=True)
+
+
+def _proofs(out: Path) -> dict:
+    """The marker's proofs of the files it proves now."""
+    marker = read_marker(out, MARKER)
+    ours = proven(out, marker, GROWING)
+    return {name: p for name, p in listed(marker).items() if name in ours}
+
+
+def record(out: Path, sweep: Sweep, contents: dict[str, str | bytes] | None = None, remove=(),
+           settle=()) -> None:
+    """Replace the final files ``contents`` (name -> content), remove ``remove`` (the sweep's
+    own only) and record the files ``settle`` (appended to) as they are now: while the files
+    are replaced the marker lists the old and the new content, so a kill leaves it proving all."""
+    contents = {n: c.encode("utf-8") if isinstance(c, str) else c for n, c in (contents or {}).items()}
+    proofs = _proofs(out)
+    for name in settle:
+        p = proof_of_file(out / name)
+        if p is not None:
+            proofs[name] = [p]
+    new = {name: proof_of(c) for name, c in contents.items()}
+    if contents:
+        _save_marker(out, sweep, {**proofs, **{n: [*proofs.get(n, []), p] for n, p in new.items()}})
+    for name, content in contents.items():
+        write_atomic(out / name, content, durable=True)
+    for name in remove:
+        if name in proofs:
+            (out / name).unlink(missing_ok=True)
+            del proofs[name]
+    _save_marker(out, sweep, {**proofs, **{n: [p] for n, p in new.items()}})
 
 
 def _read_journal(path: Path, size: int) -> dict[int, PointResult]:
@@ -111,8 +174,8 @@ class ResultsWriter:
         while self.next in self.done:
             self.next += 1
         # results.csv is rebuilt from the journal: a killed run may have left it behind the journal
-        write_atomic(out / RESULTS_CSV, self._csv_text(range(self.next), header=True))
         self.journal = open(out / JOURNAL, "ab")
+        record(out, sweep, {RESULTS_CSV: self._csv_text(range(self.next), header=True)}, settle=[JOURNAL])
         self.csv = open(out / RESULTS_CSV, "a", encoding="utf-8", newline="")
 
     def add(self, row: PointResult) -> None:
@@ -152,44 +215,19 @@ def _number(value: float | None) -> str:
     return "" if value is None else repr(float(value))
 
 
-def write_parquet(out: Path, sweep: Sweep, values: list[tuple[float, ...]], rows: list[PointResult]) -> bool:
-    """results.parquet with the CSV's columns, typed; False where pyarrow is not installed."""
+def parquet_bytes(sweep: Sweep, values: list[tuple[float, ...]], rows: list[PointResult]) -> bytes | None:
+    """results.parquet with the CSV's columns, typed; None where pyarrow is not installed."""
     try:
         import pyarrow as pa
         import pyarrow.parquet as pq
     except ImportError:
-        return False
+        return None
     table = {"point": pa.array([r.point for r in rows], pa.int64())}
     for k, axis in enumerate(sweep.axes):
         table[axis.key] = pa.array([values[r.point][k] for r in rows], pa.float64())
     for name in RESULT_COLUMNS:
         kind = pa.string() if name in ("verdict", "binding", "reason") else pa.float64()
         table[name] = pa.array([getattr(r, name) for r in rows], kind)
-    tmp = out / (RESULTS_PARQUET + _TMP_SUFFIX)
-    pq.write_table(pa.table(table), tmp)
-    _fsync_file(tmp)
-    os.replace(tmp, out / RESULTS_PARQUET)
-    return True
-
-
-def write_atomic(path: Path, content: str | bytes) -> None:
-    """Write a final file so that a kill leaves either the old one or the new one, never half."""
-    tmp = path.with_name(path.name + _TMP_SUFFIX)
-    with open(tmp, "wb") as f:
-        f.write(content.encode("utf-8") if isinstance(content, str) else content)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
-
-
-def _fsync_file(path: Path) -> None:
-    with open(path, "rb") as f:
-        os.fsync(f.fileno())
-
-
-def remove_stale(out: Path, name: str) -> None:
-    """A final file an earlier run of the same sweep wrote but this result does not have."""
-    try:
-        os.unlink(out / name)
-    except FileNotFoundError:
-        pass
+    sink = pa.BufferOutputStream()
+    pq.write_table(pa.table(table), sink)
+    return sink.getvalue().to_pybytes()

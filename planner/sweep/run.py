@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -46,6 +47,9 @@ def run_sweep(sweep_path: str | Path, out: str | Path, *, workers: int | None = 
     if point_timeout is not None and workers == 0 and scheduler is None:
         raise CellError("--point-timeout: needs worker processes to stop a point; expected --workers 1 or more")
     out = Path(out)
+    files.check_apart_from_inputs(out, sweep_path, sweep)
+    files.check_folder(out, sweep)
+    # every check of the inputs, the options and the engine above this line: the folder is made here
     done = files.open_folder(out, sweep)
     grid = points(sweep)
     values = [p.values for p in grid]
@@ -102,14 +106,17 @@ def finish(out: Path, sweep: Sweep, values: list[tuple[float, ...]], rows: list[
     counts = {v: sum(r.verdict == v for r in rows) for v in ("go", "no-go", "error")}
     gos = [r for r in rows if r.verdict == "go" and r.duration_s is not None]
     best = min(gos, key=lambda r: (r.duration_s, r.point)) if gos else None
-    files.write_parquet(out, sweep, values, rows)
-    write_map(out / files.MAP, sweep, rows, plot_axes)
-    if best is not None:
-        files.write_atomic(out / files.BEST, best_cell_text(sweep, best, values[best.point]))
-    else:
-        files.remove_stale(out, files.BEST)
+    image = io.BytesIO()
+    write_map(image, sweep, rows, plot_axes)
     text = summary_text(sweep, rows, counts, best, values, complete)
-    files.write_atomic(out / files.SUMMARY, text)
+    final = {files.MAP: image.getvalue(), files.SUMMARY: text}
+    parquet = files.parquet_bytes(sweep, values, rows)
+    if parquet is not None:
+        final[files.RESULTS_PARQUET] = parquet
+    if best is not None:
+        final[files.BEST] = best_cell_text(sweep, best, values[best.point])
+    files.record(out, sweep, final, remove=[] if best is not None else [files.BEST],
+                 settle=[files.JOURNAL, files.RESULTS_CSV])
     return SweepOutcome(out, counts, best, text)
 
 

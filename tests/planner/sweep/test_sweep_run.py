@@ -30,7 +30,7 @@ from planner.sweep.engines import run_pool
 from planner.sweep.grid import points
 from planner.sweep.plot import MAP_SIZE_PX
 from planner.sweep.point import result_of_report, worst_use
-from planner.sweep.results import JOURNAL, MARKER, open_folder
+from planner.sweep.results import JOURNAL, MARKER, open_folder, record
 from tests.helpers import ROOT, tiny_cell_text
 
 
@@ -60,7 +60,8 @@ def make_sweep(folder: Path, body: str, dt: float = 0.002, speed: float = 100.0)
 
 
 def final_files(out: Path) -> dict[str, bytes]:
-    return {p.name: p.read_bytes() for p in sorted(out.iterdir()) if p.name != JOURNAL}
+    # the journal, and the marker that proves it, hold the rows in the order the points finished
+    return {p.name: p.read_bytes() for p in sorted(out.iterdir()) if p.name not in (JOURNAL, MARKER)}
 
 
 @pytest.fixture(scope="module")
@@ -251,10 +252,12 @@ def test_a_cut_journal_line_is_dropped_and_rerun(serial_run, four, tmp_path):
     _, done = serial_run
     out = tmp_path / "cut"
     out.mkdir()
-    for name in (MARKER, JOURNAL):
-        (out / name).write_bytes((done / name).read_bytes())
-    lines = (out / JOURNAL).read_bytes().splitlines(keepends=True)
-    (out / JOURNAL).write_bytes(b"".join(lines[:2]) + lines[2][:15])  # killed while writing
+    (out / MARKER).write_bytes((done / MARKER).read_bytes())
+    lines = (done / JOURNAL).read_bytes().splitlines(keepends=True)
+    (out / JOURNAL).write_bytes(b"".join(lines[:2]))
+    record(out, load_sweep(four), settle=[JOURNAL])  # the marker proves what the run had written
+    with open(out / JOURNAL, "ab") as f:
+        f.write(lines[2][:15])  # killed while writing the third row
     kept = open_folder(out, load_sweep(four))
     assert sorted(kept) == sorted(json.loads(l)["point"] for l in lines[:2])
     assert (out / JOURNAL).read_bytes() == b"".join(lines[:2])
