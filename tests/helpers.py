@@ -7,7 +7,11 @@ Imported as ``tests.helpers`` (pytest puts the repository root on the path throu
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import math
+import os
+import stat
+import subprocess
 import sys
 from pathlib import Path
 
@@ -21,6 +25,44 @@ BUNDLED_CELLS = sorted(CELLS_DIR.glob("*.toml"))
 PAPER_CELL = CELLS_DIR / "paper_table2.toml"
 FAST_CELL = CELLS_DIR / "cycle_4ms.toml"
 FIXTURES = ROOT / "tests" / "fixtures"
+
+
+#: A bound, not a timing, on a hostile command: every case ends in well under a second of work;
+#: before the fixes some ran for minutes (a 10 MB name) or for ever (a FIFO without a writer).
+HOSTILE_TIMEOUT_S = 20
+
+
+def run_cli(*args, cwd: Path, stdout=subprocess.PIPE) -> subprocess.CompletedProcess:
+    """``cli.py ARGS`` in a subprocess in ``cwd``, as a user runs it, inside the bound."""
+    return subprocess.run([sys.executable, str(ROOT / "cli.py"), *map(os.fsdecode, args)], cwd=cwd,
+                          stdout=stdout, stderr=subprocess.PIPE, timeout=HOSTILE_TIMEOUT_S)
+
+
+def error_line(result: subprocess.CompletedProcess) -> str:
+    """The one line a refused command printed (``error: ...``): no traceback, no internal error."""
+    err = result.stderr.decode("utf-8", "replace")
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error: "), err
+    assert "Traceback" not in err and "internal error" not in err
+    return lines[0]
+
+
+def tree(folder: Path) -> dict[str, str]:
+    """Every entry under ``folder`` (links not followed) -> its kind and content hash: a folder
+    hashed before and after a run shows any file the run changed, made or removed."""
+    out = {}
+    for dirpath, dirnames, filenames in os.walk(folder):
+        for name in dirnames + filenames:
+            path = Path(dirpath) / name
+            st = path.lstat()
+            key = os.fsdecode(path.relative_to(folder))
+            if stat.S_ISREG(st.st_mode):
+                out[key] = "file " + hashlib.sha256(path.read_bytes()).hexdigest()
+            elif stat.S_ISLNK(st.st_mode):
+                out[key] = "link " + os.readlink(path)
+            else:
+                out[key] = f"mode {stat.S_IFMT(st.st_mode)}"
+    return out
 
 
 @contextlib.contextmanager

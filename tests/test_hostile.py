@@ -5,57 +5,24 @@ problem, and nothing outside the tool's own files changed (the folder hashed bef
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import shutil
 import stat
 import subprocess
-import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import pytest
 
-from tests.helpers import CLI_WITHOUT_EXTRA_FILES
+from tests.helpers import CLI_WITHOUT_EXTRA_FILES, HOSTILE_TIMEOUT_S, error_line, tree
+from tests.helpers import run_cli as cli
 
 ROOT = Path(__file__).resolve().parents[1]
 HOSTILE = ROOT / "tests" / "fixtures" / "hostile"
 SLOW = ROOT / "tests" / "fixtures" / "good" / "slow_pair.toml"  # go on the raw generator, 4 s
 HOSTILE_FILES = sorted(HOSTILE.glob("*.toml"))
-#: A bound, not a timing: every case here ends in well under a second of work; before the fix
-#: some ran for minutes (a 10 MB name) or for ever (a FIFO without a writer).
-TIMEOUT_S = 20
-
-
-def cli(*args, cwd: Path, stdout=subprocess.PIPE) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, str(ROOT / "cli.py"), *map(os.fsdecode, args)], cwd=cwd,
-                          stdout=stdout, stderr=subprocess.PIPE, timeout=TIMEOUT_S)
-
-
-def tree(folder: Path) -> dict[str, str]:
-    """Every entry under ``folder`` (links not followed) -> its kind and content hash."""
-    out = {}
-    for dirpath, dirnames, filenames in os.walk(folder):
-        for name in dirnames + filenames:
-            path = Path(dirpath) / name
-            st = path.lstat()
-            key = os.fsdecode(path.relative_to(folder))
-            if stat.S_ISREG(st.st_mode):
-                out[key] = "file " + hashlib.sha256(path.read_bytes()).hexdigest()
-            elif stat.S_ISLNK(st.st_mode):
-                out[key] = "link " + os.readlink(path)
-            else:
-                out[key] = f"mode {stat.S_IFMT(st.st_mode)}"
-    return out
-
-
-def error_line(result: subprocess.CompletedProcess) -> str:
-    err = result.stderr.decode("utf-8", "replace")
-    lines = [line for line in err.splitlines() if line.strip()]
-    assert len(lines) == 1 and lines[0].startswith("error: "), err
-    assert "Traceback" not in err and "internal error" not in err
-    return lines[0]
+TIMEOUT_S = HOSTILE_TIMEOUT_S
 
 
 def expectation(path: Path) -> tuple[int, str | None, str]:

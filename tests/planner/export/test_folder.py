@@ -6,14 +6,15 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 
 import cli
 from planner import export
-from tests.helpers import CLI_WITHOUT_EXTRA_FILES, ROOT
+from planner.export import folder
+from tests.helpers import ROOT, tiny_cell_text, without_extra_files
 
 SLOW = ROOT / "tests" / "fixtures" / "good" / "slow_pair.toml"
 FILES = {"raw.csv": "1\n", "report.json": "{}\n", "program.csv": "2\n"}
@@ -147,19 +148,60 @@ def test_plan_refuses_a_foreign_folder_before_any_work(capsys, tmp_path, monkeyp
     assert "--force" in capsys.readouterr().err
 
 
+def _fork_plans(argv: list[str], cwd: Path, n: int) -> list[tuple[int, str]]:
+    """``n`` forked ``cli.main(argv)`` in ``cwd``, started together (they wait on one pipe);
+    returns each one's exit status and stderr."""
+    go_read, go_write = os.pipe()
+    children = []
+    for i in range(n):
+        err = cwd.parent / f"{cwd.name}.err{i}"
+        pid = os.fork()
+        if pid == 0:  # the child: never returns into pytest
+            code = 99
+            try:
+                os.close(go_write)
+                os.chdir(cwd)
+                os.dup2(os.open(os.devnull, os.O_WRONLY), 1)
+                os.dup2(os.open(err, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644), 2)
+                sys.stdout, sys.stderr = open(os.devnull, "w"), open(2, "w", closefd=False)
+                os.read(go_read, 1)  # returns at EOF: when the parent closes its end
+                folder.extra_files = lambda plan: {}
+                code = cli.main(argv)
+                sys.stderr.flush()
+            finally:
+                os._exit(code)
+        children.append((pid, err))
+    os.close(go_read)
+    os.close(go_write)  # all start
+    out = []
+    for pid, err in children:
+        _, status = os.waitpid(pid, 0)
+        out.append((os.waitstatus_to_exitcode(status), err.read_text(encoding="utf-8", errors="replace")))
+        err.unlink()
+    return out
+
+
+#: Rounds of 8 concurrent plans: 20 in the suite; CONCURRENT_ROUNDS=50 for the measurement.
+ROUNDS = int(os.environ.get("CONCURRENT_ROUNDS", 20))
+
+
 @pytest.mark.slow
 def test_eight_concurrent_plans_into_one_folder_all_succeed(tmp_path):
-    # eight processes writing one folder at once; without the AS programs and plots (about 1 CPU
-    # s each): the race is in write_folder, which the plots only come before
-    command = [*CLI_WITHOUT_EXTRA_FILES, "plan", str(SLOW), "--out", "run", "--no-repair", "--quiet"]
-    runs = [subprocess.Popen(command, cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-            for _ in range(8)]
-    results = [(p.wait(timeout=120), p.stderr.read().decode()) for p in runs]
-    for p in runs:
-        p.stderr.close()
-    assert all(code == 0 for code, _ in results), results
-    out = tmp_path / "run"
-    listed = marker(out)["files"]
-    assert sorted(p.name for p in out.iterdir()) == sorted([*listed, export.MARKER])  # one complete output
-    assert "program.csv" in listed and json.loads((out / "report.json").read_text())["verdict"] == "go"
-    assert [p.name for p in tmp_path.iterdir()] == ["run"]  # no partial, old or lock file left
+    # 8 plans of a tiny cell (about 10 ms of planning each, forked so that no interpreter starts)
+    # into one folder at once, ROUNDS times; without the AS programs and plots: the race is in
+    # the folder's check before the work and in write_folder after it
+    cell = tmp_path / "tiny.toml"
+    cell.write_text(tiny_cell_text(dt=0.01, max_duration=2.0), encoding="utf-8")
+    cwd = tmp_path / "work"
+    cwd.mkdir()
+    with without_extra_files():  # once here: the children, forked, start with everything imported
+        assert cli.main(["plan", str(cell), "--out", str(tmp_path / "warm"), "--quiet"]) == 0
+    for round_ in range(ROUNDS):
+        results = _fork_plans(["plan", str(cell), "--out", "run", "--quiet"], cwd, 8)
+        assert all(code == 0 for code, _ in results), (round_, results)
+        out = cwd / "run"
+        listed = marker(out)["files"]
+        assert sorted(p.name for p in out.iterdir()) == sorted([*listed, export.MARKER])  # one complete output
+        assert export.marked_files(out) == listed == ["program.csv", "raw.csv", "report.json"]
+        assert json.loads((out / "report.json").read_text())["verdict"] == "go"
+        assert [p.name for p in cwd.iterdir()] == ["run"]  # no partial, old or lock file left
