@@ -78,6 +78,7 @@ class Survey:
     """What an existing folder holds, for the folder rule."""
 
     marked: bool  # a marker of this tool is there
+    proofs: bool  # and it gives the files' sizes and sha256 (an earlier version's did not)
     ours: frozenset[str]  # the files its marker proves (size and sha256 as written)
     unproven: tuple[str, ...]  # files it lists that no longer have the listed content
     foreign: tuple[str, ...]  # every other entry (the user's), sorted; leftovers excluded
@@ -89,7 +90,8 @@ def survey(folder: Path) -> Survey:
     foreign = tuple(n for n in sorted(os.listdir(folder)) if n not in ours and leftover_pid(n) is None
                     and not (n == MARKER and marker is not None))
     names = listed(marker)
-    return Survey(marker is not None, frozenset(ours), tuple(n for n in foreign if n in names), foreign)
+    return Survey(marker is not None, marker is not None and "proof" in marker, frozenset(ours),
+                  tuple(n for n in foreign if n in names), foreign)
 
 
 def marked_files(folder: Path) -> list[str] | None:
@@ -137,7 +139,9 @@ def _refuse(shown: Path, s: Survey, force: bool, names) -> None:
                 f"{shown_path(shown)}: {shown_text(s.unproven[0])} is listed by the .coordmotion marker but is "
                 "not the file this tool wrote (its size or sha256 differ): it is kept; move it away or "
                 "choose a new or empty folder")
-        what = "holds files this tool did not write" if s.marked else \
+        what = ("holds files this tool did not write" if s.proofs else
+                "holds a .coordmotion marker of an earlier version, without the files' sizes and sha256, "
+                "so its files cannot be told from yours") if s.marked else \
             "is not empty and is not a previous plan output (no .coordmotion marker)"
         raise OutputFolderError(
             f"{shown_path(shown)}: {what} (e.g. {first}, {n} in all); "

@@ -205,3 +205,17 @@ def test_eight_concurrent_plans_into_one_folder_all_succeed(tmp_path):
         assert export.marked_files(out) == listed == ["program.csv", "raw.csv", "report.json"]
         assert json.loads((out / "report.json").read_text())["verdict"] == "go"
         assert [p.name for p in cwd.iterdir()] == ["run"]  # no partial, old or lock file left
+
+
+def test_a_marker_of_an_earlier_version_proves_nothing(tmp_path):
+    # format 1 listed the names only: its files cannot be told from a user's of the same name
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "report.json").write_text("mine", encoding="utf-8")
+    (out / export.MARKER).write_text(json.dumps({"tool": "coordmotion plan output", "files": ["report.json"]}),
+                                     encoding="utf-8")
+    with pytest.raises(export.OutputFolderError, match="marker of an earlier version"):
+        export.write_folder(out, FILES)
+    with pytest.raises(export.OutputFolderError, match="report.json is not one"):
+        export.write_folder(out, FILES, force=True)
+    assert (out / "report.json").read_text() == "mine"
