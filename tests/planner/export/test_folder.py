@@ -219,3 +219,31 @@ def test_a_marker_of_an_earlier_version_proves_nothing(tmp_path):
     with pytest.raises(export.OutputFolderError, match="report.json is not one"):
         export.write_folder(out, FILES, force=True)
     assert (out / "report.json").read_text() == "mine"
+
+
+def test_a_killed_writers_half_file_goes_with_the_next_write_of_that_file(tmp_path):
+    target = tmp_path / "cells.xml"
+    dead = tmp_path / export.partial_name(target, 4194305, "x1")  # no process has that id
+    alive = tmp_path / export.partial_name(target, os.getpid(), "x2")
+    other = tmp_path / export.partial_name(tmp_path / "other.xml", 4194305, "x3")
+    for path in (dead, alive, other):
+        path.write_text("half", encoding="utf-8")
+    export.write_file(target, "<testsuites/>\n")
+    assert not dead.exists() and alive.exists() and other.exists()
+    assert target.read_text() == "<testsuites/>\n"
+
+
+def test_paths_apart_and_the_same(tmp_path):
+    from planner.export.paths import Named, check_apart
+
+    (tmp_path / "a.toml").write_text("a")
+    (tmp_path / "b.toml").write_text("a")  # the same bytes are not the same file
+    (tmp_path / "dir").symlink_to(tmp_path)
+    check_apart([Named("--junit", tmp_path / "b.toml"), Named("--out's x", tmp_path / "new.xml")],
+                [Named("the cell", tmp_path / "a.toml")], streams=False)
+    for alias in (tmp_path / "dir" / "a.toml", tmp_path / "sub" / ".." / "a.toml"):
+        with pytest.raises(export.OutputFolderError, match="--junit is the cell"):
+            check_apart([Named("--junit", alias)], [Named("the cell", tmp_path / "a.toml")], streams=False)
+    with pytest.raises(export.OutputFolderError, match="is also --junit"):  # a missing file twice
+        check_apart([Named("--out's x", tmp_path / "n.xml"), Named("--junit", tmp_path / "dir" / "n.xml")], [],
+                    streams=False)
