@@ -189,6 +189,7 @@ def test_sweep_keeps_a_users_partial_file(tmp_path, marked):
     out.mkdir()
     if marked:
         sweep_files.open_folder(out, load_sweep(sweep))  # this sweep's marker, as a killed run leaves it
+        sweep_files.release(out)
     (out / "thesis.partial").write_text("two years of work", encoding="utf-8")
     _sweep_is_refused(tmp_path, "thesis.partial")
 
@@ -372,3 +373,13 @@ def test_a_plan_killed_anywhere_in_writing_leaves_the_next_run_whole(tmp_path, o
         assert _hidden(cwd) == [] and _hidden(run) == [], (k, os.listdir(cwd), os.listdir(run))
         assert sorted(os.listdir(cwd)) == ["run"]
     assert between_renames or mode != "two-renames"
+
+
+def test_a_second_sweep_into_a_folder_in_use_is_refused(tmp_path):
+    sweep = _tiny_sweep(tmp_path)
+    out = tmp_path / "out"
+    sweep_files.open_folder(out, load_sweep(sweep))  # a sweep running into out: it holds the folder
+    try:
+        _sweep_is_refused(tmp_path, "another sweep is writing into this folder now")
+    finally:
+        sweep_files.release(out)

@@ -15,6 +15,7 @@ sweep's own hidden temporary files.
 from __future__ import annotations
 
 import csv
+import fcntl
 import io
 import json
 import os
@@ -91,18 +92,44 @@ def check_folder(out: Path, sweep: Sweep) -> bool:
 def open_folder(out: Path, sweep: Sweep) -> dict[int, PointResult]:
     """Make ``out`` ready for ``sweep`` and return the points it already holds (index -> row):
     the one call that makes the folder, after every check of the run's inputs."""
-    if not check_folder(out, sweep):
-        try:
-            out.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise CellError(f"{out}: --out: cannot make the folder ({exc.strerror or exc})") from None
-        check_folder(out, sweep)  # still empty: nobody wrote meanwhile
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise CellError(f"{out}: --out: cannot make the folder ({exc.strerror or exc})") from None
+    _hold(out)
+    if not check_folder(out, sweep):  # again, alone now: nobody writes meanwhile
         _save_marker(out, sweep, {})
     for e in os.listdir(out):  # a final file that a kill cut short: hidden, with a dead writer's id
         pid = leftover_pid(e)
         if pid is not None and process_gone(pid) and (out / e).is_file():
             os.unlink(out / e)
     return _read_journal(out / JOURNAL, sweep.size)
+
+
+#: The folders this process sweeps into -> the descriptor holding each one's lock.
+_HELD: dict[str, int] = {}
+
+
+def _hold(out: Path) -> None:
+    """The folder for this sweep alone until :func:`release`: an exclusive lock on the folder
+    itself (no lock file); a second sweep into it at the same time is refused."""
+    key = os.path.realpath(out)
+    release(out)  # this process's earlier hold of it (a run that raised)
+    fd = os.open(out, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        os.close(fd)
+        raise CellError(f"{out}: --out: another sweep is writing into this folder now; expected one "
+                        "sweep at a time in a folder (wait for it, or use another folder)") from None
+    _HELD[key] = fd
+
+
+def release(out: Path) -> None:
+    """End this process's hold of the sweep folder ``out`` (see :func:`_hold`)."""
+    fd = _HELD.pop(os.path.realpath(out), None)
+    if fd is not None:
+        os.close(fd)
 
 
 def _save_marker(out: Path, sweep: Sweep, proofs: dict) -> None:

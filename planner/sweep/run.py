@@ -72,7 +72,10 @@ def run_sweep(sweep_path: str | Path, out: str | Path, *, workers: int | None = 
     finally:
         writer.close()
         bar.close()
-    return finish(out, sweep, values, writer.rows(), plot_axes)
+    try:
+        return finish(out, sweep, values, writer.rows(), plot_axes)
+    finally:
+        files.release(out)  # the folder is another sweep's to take from here
 
 
 def plot_axes_of(sweep: Sweep, plot: str | None) -> tuple[int, ...]:
