@@ -21,10 +21,10 @@ from pathlib import Path
 import pytest
 
 import cli as cli_module
-from planner import export
-from planner.export import folder
-from planner.sweep import load_sweep
-from planner.sweep import results as sweep_files
+from coordmotion.planner import export
+from coordmotion.planner.export import folder
+from coordmotion.planner.sweep import load_sweep
+from coordmotion.planner.sweep import results as sweep_files
 from tests.helpers import error_line, tiny_cell_text, tree, without_extra_files
 from tests.helpers import run_cli as cli
 
@@ -206,7 +206,7 @@ def _sweep_is_refused(tmp_path: Path, fragment: str) -> None:
 def test_a_sweeps_marker_proves_its_files(tmp_path):
     sweep = _tiny_sweep(tmp_path)
     out = tmp_path / "out"
-    from planner.sweep import run_sweep
+    from coordmotion.planner.sweep import run_sweep
 
     run_sweep(sweep, out, workers=0, progress=False)
     summary = (out / "summary.txt").read_bytes()

@@ -10,11 +10,11 @@ figures. Everything but those two writers returns text or bytes. The files and
 their formats are docs/cell-format.md's "Output" section.
 """
 
-from planner.export.csv import CSV_COLUMNS, MAX_CSV_ROW_BYTES, csv_text, read_program_csv
-from planner.export.files import check_output_file, partial_name, write_atomic, write_file
-from planner.export.folder import (MARKER, PLAN_NAMES, OutputFolderError, check_output_folder, extra_files,
+from coordmotion.planner.export.csv import CSV_COLUMNS, MAX_CSV_ROW_BYTES, csv_text, read_program_csv
+from coordmotion.planner.export.files import check_output_file, partial_name, write_atomic, write_file
+from coordmotion.planner.export.folder import (MARKER, PLAN_NAMES, OutputFolderError, check_output_folder, extra_files,
                                    foreign_entries, marked_files, plan_files, write_folder, write_plan)
-from planner.export.paths import Named, check_apart
+from coordmotion.planner.export.paths import Named, check_apart
 
 __all__ = ["CSV_COLUMNS", "MARKER", "MAX_CSV_ROW_BYTES", "Named", "OutputFolderError", "PLAN_NAMES", "check_apart",
            "check_output_file",

@@ -15,9 +15,9 @@ import stat
 import tempfile
 from pathlib import Path
 
-from planner.cell import shown_path
-from planner.export.marker import tool_marker_listing
-from planner.export.paths import Named, OutputFolderError, check_apart, hidden_stem, leftover_pid, process_gone
+from coordmotion.planner.cell import shown_path
+from coordmotion.planner.export.marker import tool_marker_listing
+from coordmotion.planner.export.paths import Named, OutputFolderError, check_apart, hidden_stem, leftover_pid, process_gone
 
 
 def partial_name(out: str | Path, pid: int, tail: str) -> str:

@@ -24,14 +24,14 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
-from planner.cell import shown_path, shown_text
-from planner.export import kawasaki, plots
-from planner.export.csv import csv_text
-from planner.export.files import check_output_file, partial_name, write_atomic, write_file
-from planner.export.marker import PLAN_MARKER, listed, marker_text, proof_of, proven, read_marker
-from planner.export.paths import Named, OutputFolderError, check_apart, hidden_stem, leftover_pid, process_gone
-from planner.report.json import to_dict
-from planner.types import Plan
+from coordmotion.planner.cell import shown_path, shown_text
+from coordmotion.planner.export import kawasaki, plots
+from coordmotion.planner.export.csv import csv_text
+from coordmotion.planner.export.files import check_output_file, partial_name, write_atomic, write_file
+from coordmotion.planner.export.marker import PLAN_MARKER, listed, marker_text, proof_of, proven, read_marker
+from coordmotion.planner.export.paths import Named, OutputFolderError, check_apart, hidden_stem, leftover_pid, process_gone
+from coordmotion.planner.report.json import to_dict
+from coordmotion.planner.types import Plan
 
 __all__ = ["MARKER", "OutputFolderError", "PLAN_NAMES", "check_output_file", "check_output_folder",
            "partial_name", "write_atomic", "write_file", "write_folder", "write_plan"]

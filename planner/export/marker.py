@@ -17,7 +17,7 @@ import os
 import stat
 from pathlib import Path
 
-from planner.cell import open_bounded
+from coordmotion.planner.cell import open_bounded
 
 #: The marker of a plan's output folder and that of a sweep's.
 PLAN_MARKER = ".coordmotion"

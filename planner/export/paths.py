@@ -22,7 +22,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from planner.cell import shown_path
+from coordmotion.planner.cell import shown_path
 
 
 class OutputFolderError(ValueError):

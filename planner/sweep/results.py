@@ -21,12 +21,12 @@ import json
 import os
 from pathlib import Path
 
-from planner.cell import CellError
-from planner.export import Named, check_apart, write_atomic
-from planner.export.marker import SWEEP_MARKER, listed, marker_text, proof_of, proof_of_file, proven, read_marker
-from planner.export.paths import leftover_pid, process_gone
-from planner.sweep.point import PointResult
-from planner.sweep.spec import Sweep
+from coordmotion.planner.cell import CellError
+from coordmotion.planner.export import Named, check_apart, write_atomic
+from coordmotion.planner.export.marker import SWEEP_MARKER, listed, marker_text, proof_of, proof_of_file, proven, read_marker
+from coordmotion.planner.export.paths import leftover_pid, process_gone
+from coordmotion.planner.sweep.point import PointResult
+from coordmotion.planner.sweep.spec import Sweep
 
 MARKER = SWEEP_MARKER
 JOURNAL = ".coordmotion-sweep.journal"

@@ -11,9 +11,9 @@ from pathlib import Path
 
 import pytest
 
-import cli
-from planner import export
-from planner.export import folder
+from coordmotion import cli
+from coordmotion.planner import export
+from coordmotion.planner.export import folder
 from tests.helpers import ROOT, tiny_cell_text, without_extra_files
 
 SLOW = ROOT / "tests" / "fixtures" / "good" / "slow_pair.toml"
@@ -138,7 +138,7 @@ def test_plan_refuses_a_foreign_folder_before_any_work(capsys, tmp_path, monkeyp
     out = tmp_path / "mine"
     out.mkdir()
     (out / "notes.txt").write_text("x")
-    import planner.pipeline
+    import coordmotion.planner.pipeline
 
     def no_planning(*args, **kwargs):  # the refusal comes first, not after minutes of work
         raise AssertionError("planned although the folder cannot be written")
@@ -234,7 +234,7 @@ def test_a_killed_writers_half_file_goes_with_the_next_write_of_that_file(tmp_pa
 
 
 def test_paths_apart_and_the_same(tmp_path):
-    from planner.export.paths import Named, check_apart
+    from coordmotion.planner.export.paths import Named, check_apart
 
     (tmp_path / "a.toml").write_text("a")
     (tmp_path / "b.toml").write_text("a")  # the same bytes are not the same file
