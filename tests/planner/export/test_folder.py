@@ -143,7 +143,7 @@ def test_plan_refuses_a_foreign_folder_before_any_work(capsys, tmp_path, monkeyp
     def no_planning(*args, **kwargs):  # the refusal comes first, not after minutes of work
         raise AssertionError("planned although the folder cannot be written")
 
-    monkeypatch.setattr(planner.pipeline, "plan", no_planning)
+    monkeypatch.setattr(coordmotion.planner.pipeline, "plan", no_planning)
     assert cli.main(["plan", str(SLOW), "--out", str(out), "--quiet"]) == 2
     assert "--force" in capsys.readouterr().err
 
