@@ -137,10 +137,14 @@ def _refuse(shown: Path, s: Survey, force: bool, names) -> None:
                 f"{shown_path(shown)}: {shown_text(s.unproven[0])} is listed by the .coordmotion marker but is "
                 "not the file this tool wrote (its size or sha256 differ): it is kept; move it away or "
                 "choose a new or empty folder")
-        what = ("holds files this tool did not write" if s.proofs else
-                "holds a .coordmotion marker of an earlier version, without the files' sizes and sha256, "
-                "so its files cannot be told from yours") if s.marked else \
-            "is not empty and is not a previous plan output (no .coordmotion marker)"
+        if s.marked and not s.proofs:  # --force cannot help: it replaces only files a marker proves
+            raise OutputFolderError(
+                f"{shown_path(shown)}: holds a .coordmotion marker of an earlier version, without the files' "
+                f"sizes and sha256, so its files cannot be told from yours (e.g. {first}, {n} in all); it is "
+                "left as it is: if it is only that earlier output, remove the folder, or choose a new or "
+                "empty folder")
+        what = ("holds files this tool did not write" if s.marked else
+                "is not empty and is not a previous plan output (no .coordmotion marker)")
         raise OutputFolderError(
             f"{shown_path(shown)}: {what} (e.g. {first}, {n} in all); "
             "choose a new or empty folder, or add --force to replace only this tool's files there")

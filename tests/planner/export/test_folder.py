@@ -214,8 +214,9 @@ def test_a_marker_of_an_earlier_version_proves_nothing(tmp_path):
     (out / "report.json").write_text("mine", encoding="utf-8")
     (out / export.MARKER).write_text(json.dumps({"tool": "coordmotion plan output", "files": ["report.json"]}),
                                      encoding="utf-8")
-    with pytest.raises(export.OutputFolderError, match="marker of an earlier version"):
+    with pytest.raises(export.OutputFolderError, match="marker of an earlier version") as refused:
         export.write_folder(out, FILES)
+    assert "--force" not in str(refused.value)  # it would not help: --force replaces only proven files
     with pytest.raises(export.OutputFolderError, match="report.json is not one"):
         export.write_folder(out, FILES, force=True)
     assert (out / "report.json").read_text() == "mine"
