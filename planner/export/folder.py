@@ -21,7 +21,7 @@ from pathlib import Path
 
 
 from planner.cell import open_bounded, shown_path, shown_text
-from planner.export import kawasaki, plots
+from planner.export import html, kawasaki, plots
 from planner.export.csv import csv_text
 from planner.report.json import to_dict
 from planner.types import Plan
@@ -39,11 +39,12 @@ def plan_files(plan: Plan) -> dict[str, str | bytes]:
 
 
 def extra_files(plan: Plan) -> dict[str, str | bytes]:
-    """Kawasaki AS programs and plots, where those writers are available."""
+    """Kawasaki AS programs, plots and report.html, where those writers are available."""
     out: dict[str, str | bytes] = {}
     if plan.program is not None:
         out.update(kawasaki.as_programs(plan))
     out.update(plots.figures(plan))
+    out.update(html.html_files(plan))
     return out
 
 
