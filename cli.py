@@ -2,7 +2,7 @@
 
 The cell file, the outputs and the exit statuses are the contract of docs/cell-format.md.
 
-    python cli.py check CELL [CELL ...] [--json] [--junit FILE] [--no-repair] [--workers N]
+    python cli.py check CELL [CELL ...] [--json] [--junit FILE] [--html FILE] [--no-repair] [--workers N]
     python cli.py plan CELL --out DIR [--no-repair] [--force]
     python cli.py verify CELL PROGRAM_CSV [--json]
     python cli.py sweep SWEEP.toml --out DIR [--workers N] [--scheduler ADDRESS] [--point-timeout S]
@@ -42,6 +42,7 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("cells", nargs="+", metavar="CELL")
     c.add_argument("--json", action="store_true", help="print the spec's JSON (a list for several cells)")
     c.add_argument("--junit", metavar="FILE", help="also write a JUnit XML file, one test case per cell")
+    c.add_argument("--html", metavar="FILE", help="also write the cell's report.html (3D view, curves) to FILE; one cell")
     c.add_argument("--no-repair", action="store_true", help="the verdict of the raw generator alone")
     c.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     c.add_argument("--workers", default="1", metavar="N",
@@ -136,6 +137,8 @@ def _check(args) -> int:
     from planner.sweep.batch import check_batch, parse_workers
 
     workers = parse_workers(args.workers)  # like a bad --junit path: before any work
+    if args.html:
+        _check_html_target(args)
     if args.junit:  # a JUnit path that cannot work stops the batch before any work
         from planner.export import check_output_file
 
@@ -146,6 +149,11 @@ def _check(args) -> int:
         from planner.export import write_file
 
         _writing(args.junit, lambda: write_file(args.junit, to_junit(cases)))
+    if args.html and cases[0].plan is not None:
+        from planner.export import write_file
+        from planner.export.html import report_html
+
+        _writing(args.html, lambda: write_file(args.html, report_html(cases[0].plan)))
     for c in cases:  # the one-line message of each invalid cell, where people look for errors
         if c.plan is None:
             print(f"error: {c.error}", file=sys.stderr)
@@ -155,6 +163,16 @@ def _check(args) -> int:
     elif any(c.plan is not None for c in cases):
         _emit("\n\n".join(to_text(c.plan) for c in cases if c.plan is not None))
     return _worst(cases)
+
+
+def _check_html_target(args) -> None:
+    """``check --html FILE``: one cell, and a FILE that can be a regular file (before any work)."""
+    from planner.export import check_output_file
+
+    if len(args.cells) != 1:
+        raise InputError(f"--html: writes the report page of one cell; got {len(args.cells)} cells "
+                         "(check them one by one, or use plan --out DIR for each)")
+    check_output_file(args.html)
 
 
 def _worst(cases) -> int:

@@ -116,7 +116,7 @@ def test_paper_cell_through_export(cell):
     raw = generate_raw(cell)
     plan = Plan(cell, raw, raw.trajectory, [])
     files = extra_files(plan)
-    assert sorted(files) == ["A.as", "B.as", "clearance.png", "joints.png", "xy.png"]
+    assert sorted(files) == ["A.as", "B.as", "clearance.png", "joints.png", "report.html", "xy.png"]
     png_ok(files["joints.png"])
     png_ok(files["xy.png"])
     png_ok(files["clearance.png"])
