@@ -165,10 +165,10 @@ def _violation_at(v, row: int, traj, station) -> dict:
 
 
 def charts(plan, traj) -> list[dict]:
-    """The curves: per robot the joint positions against their ranges and |velocity|,
-    |acceleration|, |jerk| as a share of the limit (jerk in deg/s^3 where no limit is set), by
-    the checker's finite differences at the output period; then the pair distances of the
-    clearance check."""
+    """The curves: the pair distances of the clearance check; then per robot the joint
+    positions against their ranges and |velocity|, |acceleration|, |jerk| as a share of the
+    limit (jerk in deg/s^3 where no limit is set), by the checker's finite differences at the
+    output period."""
     cell = plan.cell
     dt = traj.sample_time
     n = traj.joints.shape[0]
@@ -179,7 +179,8 @@ def charts(plan, traj) -> list[dict]:
         lim = cell.robots[name].limits
         cols = range(4 * i, 4 * i + 4)
         out.append({"id": f"pos{name}", "title": f"robot {name}: joint positions", "y_label": "joint position [deg]",
-                    "series": [_series(f"JT{j + 1}", j, t, traj.joints[:, c]) for j, c in enumerate(cols)],
+                    "series": [_series(f"JT{j + 1} (range {lim.position_min[j]:g} .. {lim.position_max[j]:g} deg)", j, t,
+                                       traj.joints[:, c]) for j, c in enumerate(cols)],
                     "bands": [{"series": j, "lo": float(lim.position_min[j]), "hi": float(lim.position_max[j])}
                               for j in range(4)],
                     "note": "dashed: each joint's range (same colour)"})
@@ -197,7 +198,7 @@ def charts(plan, traj) -> list[dict]:
                                            100.0 * np.abs(rates[key][:, c]) / limit[j]) for j, c in enumerate(cols)],
                         "lines": [{"y": 100.0, "label": "limit (100%)", "color": "limit"}]})
     series = clearance_series(plan)
-    out.append({"id": "clearance", "title": f"least distance between bodies ({series.which})",
+    out.insert(0, {"id": "clearance", "title": f"least distance between bodies ({series.which})",
                 "y_label": "least distance [mm]",
                 "series": [_series(label, p, series.t, series.distance_mm[:, p]) for p, label in enumerate(series.labels)],
                 "lines": [{"y": series.clearance_mm, "label": f"clearance {series.clearance_mm:g} mm", "color": "limit"},

@@ -8,7 +8,7 @@
   var S = DATA.scene, F = S.frames, NF = F.t.length, K = S.bodies.length;
   var CLEAR = S.clearance_mm, BAND = S.horizon_mm - S.clearance_mm;
   var COLOURS = {
-    under: "#d0021b", near: "#f5a623", far: "#9fb3c8", pathA: "#1f5fa8", pathB: "#7b3fa0",
+    under: "#d0021b", near: "#f5a623", far: "#9fb3c8", pathA: "#0050d0", pathB: "#d0009c",
     obstacle: "#8b6b3e", limit: "#b00020", horizon: "#777777", cursor: "#111111", first: "#d0021b"
   };
   var JOINT_COLOURS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd"];
@@ -69,7 +69,7 @@
     var span = Math.max(box[3] - box[0], box[4] - box[1], box[5] - box[2], 1000);
     camera = new THREE.PerspectiveCamera(40, view.clientWidth / view.clientHeight, span / 200, span * 50);
     camera.up.set(0, 0, 1);
-    camera.position.set(centre.x - 0.9 * span, centre.y - 1.5 * span, centre.z + 0.9 * span);
+    camera.position.set(centre.x - 0.45 * span, centre.y - 0.95 * span, centre.z + 0.6 * span);
     controls = new THREE.OrbitControls(camera, renderer.domElement);
     controls.target.copy(centre);
     controls.update();
@@ -138,7 +138,17 @@
     ["A", "B"].forEach(function (n) {
       var geo = new THREE.BufferGeometry();
       geo.setAttribute("position", new THREE.Float32BufferAttribute(S.paths[n], 3));
-      scene3.add(new THREE.Line(geo, new THREE.LineBasicMaterial({ color: n === "A" ? COLOURS.pathA : COLOURS.pathB })));
+      // drawn over the bodies (no depth test): a path under the part or an arm stays visible
+      var line = new THREE.Line(geo, new THREE.LineBasicMaterial({ color: n === "A" ? COLOURS.pathA : COLOURS.pathB,
+        depthTest: false, transparent: true }));
+      line.renderOrder = 10;
+      scene3.add(line);
+      var pts = [], a = S.paths[n];
+      for (var i = 0; i < a.length; i += 3) pts.push(new THREE.Vector3(a[i], a[i + 1], a[i + 2]));
+      if (pts.length > 1) {
+        var tube = new THREE.TubeGeometry(new THREE.CatmullRomCurve3(pts, false, "centripetal"), pts.length, 9, 5, false);
+        scene3.add(new THREE.Mesh(tube, new THREE.MeshBasicMaterial({ color: n === "A" ? COLOURS.pathA : COLOURS.pathB })));
+      }
     });
   }
   function part() {
@@ -210,10 +220,10 @@
     var box = document.getElementById("cm-legend");
     box.appendChild(el("div", null, "Body colour: margin to the clearance (" + CLEAR + " mm) at the current time"));
     var bar = el("div", "bar");
-    bar.style.background = "linear-gradient(to right, " + COLOURS.under + " 0%, " + COLOURS.under + " 12%, " + COLOURS.near + " 12%, " + COLOURS.far + " 100%)";
+    bar.style.background = "linear-gradient(to right, " + COLOURS.under + " 0%, " + COLOURS.under + " 16%, " + COLOURS.near + " 16%, " + COLOURS.far + " 100%)";
     box.appendChild(bar);
     var ticks = el("div", "ticks");
-    [["< 0", 6], ["0", 12], ["+" + (BAND / 2), 56], [">= +" + BAND + " mm", 100]].forEach(function (t) {
+    [["< 0", 0], ["0", 16], ["+" + (BAND / 2), 56], [">= +" + BAND + " mm", 100]].forEach(function (t) {
       var s = el("span", null, t[0]); s.style.left = t[1] + "%"; ticks.appendChild(s);
     });
     box.appendChild(ticks);
@@ -223,8 +233,8 @@
       if (line) { sw.style.height = "0"; sw.style.borderWidth = "2px 0 0 0"; sw.style.borderColor = colour; } else sw.style.background = colour;
       r.appendChild(sw); r.appendChild(el("span", null, text)); box.appendChild(r);
     }
-    row(COLOURS.pathA, "TCP path of robot A", true);
-    row(COLOURS.pathB, "TCP path of robot B", true);
+    row(COLOURS.pathA, "TCP path of robot A (seen through bodies: thin)", true);
+    row(COLOURS.pathB, "TCP path of robot B (seen through bodies: thin)", true);
     if (S.obstacles.length) row(COLOURS.obstacle, "obstacle (box)");
     if (F.part) row(COLOURS.far, "part (box between the TCPs), coloured by its margin");
     row("#c5cdd5", "floor grid, 500 mm cells, at z = " + S.floor_z.toFixed(0) + " mm");

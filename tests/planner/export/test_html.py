@@ -161,7 +161,7 @@ def test_the_paper_report_draws_and_the_slider_moves_the_arms(browser, planned):
                      "c.dispatchEvent(new MouseEvent('mousemove', {clientX: r.left + r.width / 2, "
                      "clientY: r.top + r.height / 2, bubbles: true}));})()")
     tip = browser.evaluate("document.querySelector('.chart .tooltip').textContent")
-    assert re.search(r"t = \d+\.\d{3} s", tip) and "JT1: " in tip and " deg" in tip
+    assert re.search(r"t = \d+\.\d{3} s", tip) and "arm A - arm B: " in tip and " mm" in tip
     assert browser.errors == []
     assert [u for u in browser.requests if not u.startswith("file:")] == []
 
