@@ -263,7 +263,7 @@ def _sweep(args) -> int:
         return 130
     except OSError as exc:
         raise InputError(f"{args.out}: cannot write there ({exc.strerror or exc})") from None
-    _emit(outcome.summary.rstrip("\n") + f"\nwrote results.csv, summary.txt, map.png to {args.out}")
+    _emit(outcome.summary.rstrip("\n") + f"\nwrote results.csv, summary.txt, map.png, sweep.html to {args.out}")
     return EXIT_GO if outcome.best is not None else EXIT_NO_GO
 
 

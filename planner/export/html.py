@@ -31,11 +31,21 @@ def html_files(plan) -> dict[str, str]:
     return {"report.html": report_html(plan)}
 
 
-def report_html(plan, title_suffix: str = "") -> str:
+def report_html(plan) -> str:
     """The whole page of ``plan`` as text."""
     report = to_dict(plan)
-    data = {"report": report, "scene": scene(plan)}
-    name = html.escape(report["cell"])
+    return "".join([
+        page_head(f"{_verdict_word(report)} {report['cell']} - coordmotion"),
+        report_head(report),
+        _viewer_markup(),
+        report_section(plan, report),
+        *viewer_scripts(plan, report),
+        page_foot(),
+    ])
+
+
+def page_head(title: str, style: str = "") -> str:
+    """The page's start up to <body>: the style inline, and a policy that forbids any request."""
     return "".join([
         "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">",
         "<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">",
@@ -43,17 +53,28 @@ def report_html(plan, title_suffix: str = "") -> str:
         "<link rel=\"icon\" href=\"data:,\">",
         "<meta http-equiv=\"Content-Security-Policy\" content=\"default-src 'none'; img-src data: blob:; "
         "style-src 'unsafe-inline'; script-src 'unsafe-inline' 'unsafe-eval'\">",
-        f"<title>{html.escape(_verdict_word(report))} {name}{html.escape(title_suffix)} - coordmotion</title>",
-        f"<style>{_page('report.css')}</style></head><body>",
-        report_head(report),
-        _viewer_markup(),
-        report_section(plan, report),
-        f"<script type=\"application/json\" id=\"cm-data\">{script_json(data)}</script>",
-        *(f"<script>{_vendor(f)}</script>" for f in VENDOR_FILES),
-        f"<script>{_page('report.js')}</script>",
-        _licence_note(),
-        "</body></html>\n",
+        f"<title>{html.escape(title)}</title>",
+        f"<style>{_page('report.css')}{style}</style></head><body>",
     ])
+
+
+def viewer(plan) -> str:
+    """The 3D view and the curves of ``plan`` with their data and scripts, for a page of another
+    kind (the sweep's, which shows its best point): markup, data, three.js, the page's script."""
+    return _viewer_markup() + "".join(viewer_scripts(plan, to_dict(plan)))
+
+
+def viewer_scripts(plan, report: dict) -> list[str]:
+    """The data the page's script draws from, three.js and OrbitControls, and that script."""
+    data = {"report": report, "scene": scene(plan)}
+    return [f"<script type=\"application/json\" id=\"cm-data\">{script_json(data)}</script>",
+            *(f"<script>{_vendor(f)}</script>" for f in VENDOR_FILES),
+            f"<script>{_page('report.js')}</script>"]
+
+
+def page_foot() -> str:
+    """The vendored licence, and the end of the page."""
+    return _licence_note() + "</body></html>\n"
 
 
 def script_json(data) -> str:

@@ -30,7 +30,8 @@ RESULTS_PARQUET = "results.parquet"
 SUMMARY = "summary.txt"
 BEST = "best.toml"
 MAP = "map.png"
-OUR_FILES = {MARKER, JOURNAL, RESULTS_CSV, RESULTS_PARQUET, SUMMARY, BEST, MAP}
+SWEEP_HTML = "sweep.html"
+OUR_FILES = {MARKER, JOURNAL, RESULTS_CSV, RESULTS_PARQUET, SUMMARY, BEST, MAP, SWEEP_HTML}
 _TMP_SUFFIX = ".partial"
 RESULT_COLUMNS = ("verdict", "duration_s", "raw_duration_s", "max_distance_error_mm", "binding",
                   "worst_use", "reason")

@@ -10,6 +10,7 @@ from planner.cell import CellError, parse_cell
 from planner.sweep import results as files
 from planner.sweep.engines import default_workers, run_dask, run_pool, run_serial
 from planner.sweep.grid import point_data, points
+from planner.sweep.page import sweep_page
 from planner.sweep.plot import write_map
 from planner.sweep.point import REASON_CLASSES, PointResult
 from planner.sweep.progress import Progress
@@ -110,6 +111,7 @@ def finish(out: Path, sweep: Sweep, values: list[tuple[float, ...]], rows: list[
         files.remove_stale(out, files.BEST)
     text = summary_text(sweep, rows, counts, best, values, complete)
     files.write_atomic(out / files.SUMMARY, text)
+    files.write_atomic(out / files.SWEEP_HTML, sweep_page(out, sweep, values, rows, best, text))
     return SweepOutcome(out, counts, best, text)
 
 

@@ -257,7 +257,7 @@
     var lg = el("div", "clegend");
     var self = this;
     spec.series.forEach(function (s) { lg.appendChild(self.key(self.colour(s), s.label, false)); });
-    (spec.bands || []).length && lg.appendChild(self.key("#555", "range of each joint (dashed, its colour)", true));
+    (spec.bands || []).length && lg.appendChild(self.key("#555555", "range of each joint (dashed, its colour)", true));
     (spec.lines || []).forEach(function (l) { lg.appendChild(self.key(COLOURS[l.color], l.label, l.color !== "limit")); });
     if (S.first_violation) lg.appendChild(self.key(COLOURS.first, "first violation", true));
     lg.appendChild(self.key(COLOURS.cursor, "current time (slider)", false));
@@ -306,7 +306,7 @@
     var g = this.canvas.getContext("2d"), self = this, b = this.box;
     g.setTransform(this.r, 0, 0, this.r, 0, 0);
     g.clearRect(0, 0, this.w, this.h);
-    g.font = "11px sans-serif"; g.fillStyle = "#333"; g.strokeStyle = "#ddd"; g.lineWidth = 1;
+    g.font = "11px sans-serif"; g.fillStyle = "#333333"; g.strokeStyle = "#ddd"; g.lineWidth = 1;
     ticks(this.y0, this.y1, 5).forEach(function (v) {
       var y = self.Yp(v); g.beginPath(); g.moveTo(b.l, y); g.lineTo(b.r, y); g.stroke();
       g.textAlign = "right"; g.textBaseline = "middle"; g.fillText(fmt(v), b.l - 4, y);
@@ -315,7 +315,7 @@
       var x = self.X(v); g.beginPath(); g.moveTo(x, b.t); g.lineTo(x, b.b); g.stroke();
       g.textAlign = "center"; g.textBaseline = "top"; g.fillText(fmt(v), x, b.b + 3);
     });
-    g.strokeStyle = "#888"; g.strokeRect(b.l, b.t, b.r - b.l, b.b - b.t);
+    g.strokeStyle = "#888888"; g.strokeRect(b.l, b.t, b.r - b.l, b.b - b.t);
     g.textAlign = "center"; g.textBaseline = "bottom"; g.fillText("t [s]", (b.l + b.r) / 2, this.h - 2);
     g.save(); g.translate(12, (b.t + b.b) / 2); g.rotate(-Math.PI / 2); g.textBaseline = "middle"; g.fillText(this.spec.y_label, 0, 0); g.restore();
     g.save(); g.beginPath(); g.rect(b.l, b.t, b.r - b.l, b.b - b.t); g.clip();
@@ -354,7 +354,7 @@
     g.strokeStyle = COLOURS.cursor; g.lineWidth = 1.5;
     var x = this.X(state.t); g.beginPath(); g.moveTo(x, b.t); g.lineTo(x, b.b); g.stroke();
     if (hoverT !== undefined) {
-      g.strokeStyle = "#999"; g.setLineDash([3, 3]); var xh = this.X(hoverT);
+      g.strokeStyle = "#999999"; g.setLineDash([3, 3]); var xh = this.X(hoverT);
       g.beginPath(); g.moveTo(xh, b.t); g.lineTo(xh, b.b); g.stroke(); g.setLineDash([]);
     }
   };

@@ -19,7 +19,7 @@ import pytest
 import cli
 from limits.clearance import station_distances
 from planner.export.html_data import CURVE_POINTS, FRAME_RATE_HZ, body_distances, frame_rows
-from tests.helpers import FIXTURES, PAPER_CELL
+from tests.helpers import FIXTURES, PAPER_CELL, tiny_cell_text
 from tests.planner.export.chromium import Browser, chromium_path
 from tests.station import paper_station_cell
 
@@ -163,7 +163,12 @@ def test_the_paper_report_draws_and_the_slider_moves_the_arms(browser, planned):
     tip = browser.evaluate("document.querySelector('.chart .tooltip').textContent")
     assert re.search(r"t = \d+\.\d{3} s", tip) and "arm A - arm B: " in tip and " mm" in tip
     assert browser.errors == []
-    assert [u for u in browser.requests if not u.startswith("file:")] == []
+    assert _network(browser) == []
+
+
+def _network(browser) -> list[str]:
+    """The requests the page made beyond its own file and inline data."""
+    return [u for u in browser.requests if not u.startswith(("file:", "data:"))]
 
 
 @pytest.mark.slow
@@ -180,4 +185,39 @@ def test_a_nogo_report_opens_at_its_first_violation(browser, planned):
     drawn = np.abs(_view_pixels(browser) - np.array(BACKGROUND)).sum(axis=2) > 30
     assert drawn.mean() > 0.05
     assert browser.errors == []
-    assert [u for u in browser.requests if not u.startswith("file:")] == []
+    assert _network(browser) == []
+
+
+@pytest.mark.slow
+def test_sweep_html_sorts_links_each_point_to_its_cell_and_shows_the_best_point(browser, tmp_path):
+    from planner.sweep import run_sweep
+
+    (tmp_path / "tiny.toml").write_text(tiny_cell_text(), encoding="utf-8")
+    sweep = tmp_path / "sweep.toml"  # B at 100 mm/s: go; at 50 mm/s: no-go (a longer raw run); -5 mm/s: an error
+    sweep.write_text('cell = "tiny.toml"\n[[axis]]\nkey = "robots.B.speed"\nvalues = [100.0, 50.0, -5.0]\n',
+                     encoding="utf-8")
+    outcome = run_sweep(sweep, tmp_path / "out", workers=0, progress=False)
+    assert outcome.best is not None and outcome.best.point == 0  # the faster B
+    _open(browser, tmp_path / "out" / "sweep.html")
+    table = "document.querySelectorAll('#sweep-results tbody tr')"
+    points = f"Array.prototype.map.call({table}, function (r) {{ return r.cells[0].textContent; }}).join(',')"
+    assert browser.evaluate(points) == "0,1,2"
+    verdicts = browser.evaluate(f"Array.prototype.map.call({table}, function (r) {{ var a = r.cells[2].querySelector('a');"
+                                " return r.cells[2].textContent + '>' + a.getAttribute('href'); }).join(',')")
+    assert verdicts == "go>#cell-0,no-go>#cell-1,error>#cell-2"
+    # sort by raw_duration_s, twice: descending puts the slower raw run first, the error (none) last
+    assert browser.evaluate("document.querySelectorAll('#sweep-results th')[4].textContent") == "raw_duration_s"
+    browser.evaluate("document.querySelectorAll('#sweep-results th')[4].click()")
+    assert browser.evaluate(points) == "0,1,2"
+    browser.evaluate("document.querySelectorAll('#sweep-results th')[4].click()")
+    assert browser.evaluate(points) == "1,0,2"
+    # a verdict opens its point's cell: the base cell with the axis value put in
+    browser.evaluate(f"{table}[0].cells[2].querySelector('a').click()")
+    assert browser.evaluate("document.getElementById('cell-1').open") is True
+    assert "speed = 50.0" in browser.evaluate("document.querySelector('#cell-1 pre').textContent")
+    assert "point-0" in browser.evaluate("document.querySelector('header h1').textContent + "
+                                         "document.getElementById('cm-data').textContent")
+    drawn = np.abs(_view_pixels(browser) - np.array(BACKGROUND)).sum(axis=2) > 30
+    assert drawn.mean() > 0.02, "the best point's 3D view did not draw"
+    assert browser.errors == []
+    assert _network(browser) == []

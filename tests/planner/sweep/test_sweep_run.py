@@ -148,7 +148,7 @@ def test_pool_and_dask_give_the_same_files_as_serial(serial_run, four, tmp_path)
 def test_the_final_files(serial_run):
     outcome, out = serial_run
     assert sorted(p.name for p in out.iterdir()) == sorted(
-        [MARKER, JOURNAL, "results.csv", "results.parquet", "summary.txt", "best.toml", "map.png"])
+        [MARKER, JOURNAL, "results.csv", "results.parquet", "summary.txt", "best.toml", "map.png", "sweep.html"])
     summary = (out / "summary.txt").read_text(encoding="utf-8")
     assert "go 1, no-go 1" in summary and "error 2" in summary
     assert "fastest go point: 0 (robots.B.goal[0] = 30, robots.B.speed = 100)" in summary
