@@ -216,4 +216,6 @@ def _series(label: str, colour: int, t: np.ndarray, y: np.ndarray) -> dict:
 def _rounded(values, decimals: int) -> list:
     """A flat list of floats rounded to ``decimals`` (non-finite ones None: JSON has no NaN)."""
     a = np.round(np.asarray(values, dtype=np.float64).ravel(), decimals)
+    if np.isfinite(a).all():
+        return a.tolist()
     return [float(x) if math.isfinite(x) else None for x in a.tolist()]
