@@ -28,9 +28,9 @@ from planner.export.plots import clearance_series, decimate, shown_trajectory
 #: Frames a second of program time in the 3D view: smooth at 1x, and 23 s of the paper's cell
 #: are ~700 frames (~0.3 MB of JSON).
 FRAME_RATE_HZ = 30.0
-#: Frames at most, whatever the duration (a 600 s run gets ~10 frames a second): the file stays
-#: a few MB.
-MAX_FRAMES = 6000
+#: Frames at most, whatever the duration (a 600 s run gets ~7 frames a second): a frame is ~0.7
+#: kB of JSON, so the frames stay under 3 MB.
+MAX_FRAMES = 4000
 #: Points per curve at most: more than a chart's ~700 px width holds.
 CURVE_POINTS = 900
 #: Decimals kept: 0.1 mm in positions, 0.01 in curves' values (deg, %, mm), 1 ms in times.

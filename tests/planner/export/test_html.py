@@ -18,7 +18,8 @@ import pytest
 
 import cli
 from limits.clearance import station_distances
-from planner.export.html_data import CURVE_POINTS, FRAME_RATE_HZ, body_distances, frame_rows
+from planner.export.html import script_json
+from planner.export.html_data import CURVE_POINTS, FRAME_RATE_HZ, MAX_FRAMES, body_distances, frame_rows
 from tests.helpers import FIXTURES, PAPER_CELL, tiny_cell_text
 from tests.planner.export.chromium import Browser, chromium_path
 from tests.station import paper_station_cell
@@ -41,6 +42,7 @@ def test_frames_are_evenly_spaced_at_the_frame_rate_and_keep_the_rows_asked_for(
     assert np.all(np.diff(rows) > 0)
     assert list(frame_rows(3, 0.01)) == [0, 2]  # 0.02 s: the first and the last row
     assert list(frame_rows(5, 1.0)) == [0, 1, 2, 3, 4]  # never more frames than rows
+    assert len(frame_rows(600_001, 0.001)) == MAX_FRAMES  # 600 s: capped
 
 
 def test_each_bodys_least_distance_is_the_pair_distance_at_its_least():
@@ -59,6 +61,12 @@ def test_each_bodys_least_distance_is_the_pair_distance_at_its_least():
     part = [columns[pair] for pair in station.pairs if pair[0] is None]
     assert np.allclose(d["part"], pairs[:, part].min(axis=1), atol=1e-9)
     assert (d["A"] < station.horizon_mm).any()  # the rows do come near something
+
+
+def test_the_pages_data_cannot_close_its_script_element():
+    text = script_json({"cell": "</script><!-- & >"})
+    assert "<" not in text and ">" not in text and "&" not in text
+    assert json.loads(text) == {"cell": "</script><!-- & >"}
 
 
 def _data(page: str) -> dict:
