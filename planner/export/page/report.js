@@ -407,6 +407,10 @@
     if (renderer) pose(state.frame);
     charts.forEach(function (c) { c.cursor(); });
   }
+  api.bodyColours = function () { // what each body is drawn in now, "#rrggbb" (for tests)
+    function hex(m) { return "#" + m.material.color.getHexString(); }
+    return { A: meshes.A.map(hex), B: meshes.B.map(hex), part: partMesh ? hex(partMesh) : null };
+  };
   api.setTime = function (t) { state.playing = false; setTime(t); if (renderer) render(); return state.frame; };
   api.setFrame = function (f) { state.playing = false; setFrame(f); if (renderer) render(); return state.t; };
   function setPlaying(on) {

@@ -196,6 +196,42 @@ def test_a_nogo_report_opens_at_its_first_violation(browser, planned):
     assert _network(browser) == []
 
 
+#: report.js's colours: under the clearance, and at or beyond the top of the exact band.
+UNDER, FAR = "#d0021b", "#9fb3c8"
+
+
+@pytest.mark.slow
+def test_bodies_turn_red_where_the_checker_finds_them_under_the_clearance(browser, tmp_path):
+    # the raw motion of the paper cell with a pallet under the set-down place (tests/station.py):
+    # when the checker's pair distances of robot B are under the clearance, a body of B is red;
+    # when they are all beyond the exact band, every body of B is at the far colour
+    from planner.export.html import report_html
+    from planner.pipeline import plan
+
+    cell = paper_station_cell()
+    p = plan(cell, repair=False)
+    (tmp_path / "report.html").write_text(report_html(p), encoding="utf-8")
+    traj = p.raw.trajectory
+    station = cell.station
+    b_pairs = [k for k, pair in enumerate(station.pairs) if "B" in pair]
+    least_b = station_distances(station, traj.joints)[:, b_pairs].min(axis=1)
+
+    def middle_of_longest_run(mask) -> float:
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(int), [0]])))
+        starts, ends = edges[::2], edges[1::2]
+        k = int(np.argmax(ends - starts))
+        return float((starts[k] + ends[k]) // 2 * traj.sample_time)
+
+    t_near = middle_of_longest_run(least_b < station.clearance_mm)
+    t_far = middle_of_longest_run(least_b >= station.horizon_mm)
+    _open(browser, tmp_path / "report.html")
+    browser.evaluate(f"window.coordmotion.setTime({t_near})")
+    assert UNDER in browser.evaluate("window.coordmotion.bodyColours()")["B"], t_near
+    browser.evaluate(f"window.coordmotion.setTime({t_far})")
+    assert browser.evaluate("window.coordmotion.bodyColours()")["B"] == [FAR] * 5, t_far
+    assert browser.errors == []
+
+
 @pytest.mark.slow
 def test_sweep_html_sorts_links_each_point_to_its_cell_and_shows_the_best_point(browser, tmp_path):
     from planner.sweep import run_sweep
