@@ -52,7 +52,7 @@ def page_head(title: str, style: str = "") -> str:
         # no request of any kind: not even a favicon lookup
         "<link rel=\"icon\" href=\"data:,\">",
         "<meta http-equiv=\"Content-Security-Policy\" content=\"default-src 'none'; img-src data: blob:; "
-        "style-src 'unsafe-inline'; script-src 'unsafe-inline' 'unsafe-eval'\">",
+        "style-src 'unsafe-inline'; script-src 'unsafe-inline'\">",
         f"<title>{html.escape(title)}</title>",
         f"<style>{_page('report.css')}{style}</style></head><body>",
     ])
