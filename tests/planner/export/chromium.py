@@ -16,6 +16,7 @@ import json
 import os
 import select
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -61,15 +62,20 @@ class Browser:
         if exe is None:
             raise BrowserError("chromium is not installed (apt-get install chromium)")
         self.timeout_s = timeout_s
-        self.profile = tempfile.mkdtemp(prefix="cm-chromium-")
+        self._tmp = tempfile.mkdtemp(prefix="cm-chromium-")
+        self.profile = os.path.join(self._tmp, "profile")  # new and empty: the browser makes it
         to_browser_r, self._to_browser = os.pipe()
         self._from_browser, from_browser_w = os.pipe()
         # a small trampoline puts the two pipe ends on the descriptors 3 and 4 that the flag reads
         # (a shell cannot: dash takes no descriptor above 9, and under pytest they are higher)
         cmd = [sys.executable, "-c", _TRAMPOLINE, str(to_browser_r), str(from_browser_w), exe, *FLAGS,
                f"--user-data-dir={self.profile}", f"--window-size={width},{height}", "about:blank"]
-        self.proc = subprocess.Popen(cmd, pass_fds=(to_browser_r, from_browser_w), stdin=subprocess.DEVNULL,
-                                     stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        # its own process group: a browser that does not close is ended with all its helpers;
+        # its log into a file (a pipe nobody reads would fill and stop it)
+        self._log = os.path.join(self._tmp, "stderr.log")
+        with open(self._log, "wb") as log:
+            self.proc = subprocess.Popen(cmd, pass_fds=(to_browser_r, from_browser_w), stdin=subprocess.DEVNULL,
+                                         stdout=subprocess.DEVNULL, stderr=log, start_new_session=True)
         os.close(to_browser_r)
         os.close(from_browser_w)
         self._buffer = b""
@@ -95,16 +101,17 @@ class Browser:
                 self._send("Browser.close", {}, session=None)
                 self.proc.wait(timeout=10)
             except (BrowserError, OSError, subprocess.TimeoutExpired):
-                self.proc.kill()
+                try:
+                    os.killpg(self.proc.pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
                 self.proc.wait()
         for fd in (self._to_browser, self._from_browser):
             try:
                 os.close(fd)
             except OSError:
                 pass
-        if self.proc.stderr is not None:
-            self.proc.stderr.close()
-        shutil.rmtree(self.profile, ignore_errors=True)
+        shutil.rmtree(self._tmp, ignore_errors=True)
 
     # --- the protocol ---------------------------------------------------------------------------
 
@@ -150,11 +157,11 @@ class Browser:
 
     def _stderr_tail(self) -> str:
         try:
-            if self.proc.wait(timeout=5) is not None and self.proc.stderr is not None:
-                return self.proc.stderr.read().decode("utf-8", "replace")[-2000:]
-        except OSError:
-            pass
-        return ""
+            self.proc.wait(timeout=5)
+            with open(self._log, "rb") as log:
+                return log.read().decode("utf-8", "replace")[-2000:]
+        except (OSError, subprocess.TimeoutExpired):
+            return ""
 
     def _note(self, event: dict) -> None:
         method, params = event.get("method"), event.get("params", {})
