@@ -164,6 +164,22 @@ def test_the_paper_report_draws_and_the_slider_moves_the_arms(browser, planned):
     later = _view_pixels(browser)
     moved = np.abs(later - start).sum(axis=2) > 30
     assert moved.mean() > 0.002, "the arms did not move between t = 0 and 60% of the program"
+    # play at 4x: the time runs on from the slider's; pause stops it
+    browser.evaluate("(function(){var s=document.getElementById('cm-speed'); s.value='4';"
+                     "s.dispatchEvent(new Event('change')); document.getElementById('cm-play').click();})()")
+    t0 = browser.evaluate("window.coordmotion.state.t")
+    browser.wait_for(f"window.coordmotion.state.t > {t0} + 0.2")
+    assert browser.evaluate("window.coordmotion.state.speed") == 4
+    browser.evaluate("document.getElementById('cm-play').click()")
+    assert browser.evaluate("window.coordmotion.state.playing") is False
+    # the wheel zooms: the view changes with the time held
+    _slide_to(browser, int(0.6 * frames))
+    before = _view_pixels(browser)
+    browser.evaluate("(function(){var c=document.querySelector('#cm-view canvas'); var r=c.getBoundingClientRect();"
+                     "c.dispatchEvent(new WheelEvent('wheel', {deltaY: -600, clientX: r.left + r.width / 2,"
+                     " clientY: r.top + r.height / 2, bubbles: true, cancelable: true}));})()")
+    browser.evaluate("new Promise(function(r){requestAnimationFrame(function(){requestAnimationFrame(r);});})")
+    assert (np.abs(_view_pixels(browser) - before).sum(axis=2) > 30).mean() > 0.01, "the wheel did not zoom"
     # hover on a chart: t and the value with its unit
     browser.evaluate("(function(){var c=document.querySelector('.chart canvas'); var r=c.getBoundingClientRect();"
                      "c.dispatchEvent(new MouseEvent('mousemove', {clientX: r.left + r.width / 2, "
