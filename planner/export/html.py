@@ -17,6 +17,7 @@ from importlib import resources
 
 from planner.export.html_data import scene
 from planner.report import binding_text, to_dict, to_text
+from planner.report.reasons import UNIT
 
 #: The vendored three.js release (npm package ``three``; the last with the classic-script build
 #: and examples/js, which run inline from a file:// page where ES modules cannot be loaded).
@@ -141,9 +142,6 @@ def _list(title: str, items: list[str], cls: str) -> str:
             + "".join(f"<li>{html.escape(x)}</li>" for x in items) + "</ul></section>")
 
 
-_UNIT = {"position": "deg", "velocity": "deg/s", "acceleration": "deg/s^2", "jerk": "deg/s^3"}
-
-
 def _violations(title: str, violations: list[dict]) -> str:
     if not violations:
         return ""
@@ -152,12 +150,11 @@ def _violations(title: str, violations: list[dict]) -> str:
     for v in violations:
         who = "part" if v["robot"] is None else f"{v['robot']}" + (f" JT{v['joint']}" if v["joint"] else "")
         against = f" - {v['against']}" if v.get("against") else ""
+        unit = e(UNIT[v["kind"]])
         rows.append(f"<tr><td>{e(who + against)}</td><td>{e(v['kind'])}</td><td>{v['t_first']:.3f}</td>"
-                    f"<td>{v['peak']:.4g}</td><td>{v['limit']:g}</td></tr>")
+                    f"<td>{v['peak']:.4g} {unit}</td><td>{v['limit']:g} {unit}</td></tr>")
     return (f"<section><h2>{title}</h2><table><tr><th>body</th><th>kind</th><th>first at t [s]</th>"
-            "<th>peak</th><th>limit</th></tr>" + "".join(rows) + "</table>"
-            "<p class=\"note\">Units: deg, deg/s, deg/s^2, deg/s^3 for a joint's position, velocity, "
-            "acceleration, jerk; mm for distances and reach.</p></section>")
+            "<th>peak</th><th>limit</th></tr>" + "".join(rows) + "</table></section>")
 
 
 def _peaks(report: dict) -> str:

@@ -24,6 +24,7 @@ from limits.clearance import part_corners, station_distances
 from limits.distances import segment_box, segment_segment
 from limits.geometry import BODIES, arm_segments
 from planner.export.plots import clearance_series, decimate, shown_trajectory
+from planner.report.reasons import UNIT
 
 #: Frames a second of program time in the 3D view: smooth at 1x, and 23 s of the paper's cell
 #: are ~700 frames (~0.3 MB of JSON).
@@ -160,7 +161,7 @@ def _violation_at(v, row: int, traj, station) -> dict:
     else:
         at, body = 0.5 * (tcp["A"] + tcp["B"]), "part"
     out = v.as_dict()
-    out.update(t_frame=round(row * traj.sample_time, _T_DECIMALS), at=_rounded(at, _MM_DECIMALS), body=body)
+    out.update(unit=UNIT[v.kind], t_frame=round(row * traj.sample_time, _T_DECIMALS), at=_rounded(at, _MM_DECIMALS), body=body)
     return out
 
 

@@ -471,7 +471,8 @@
   function describe(v) {
     var who = v.robot === null ? "the part" : "robot " + v.robot + (v.joint ? " JT" + v.joint : "");
     if (v.kind === "clearance") return who + " - " + v.against.replace("obstacle:", "obstacle ") + " clearance: least distance " + v.peak.toFixed(1) + " mm, clearance " + v.limit + " mm";
-    return who + " " + v.kind + ": peak " + (+v.peak.toPrecision(4)) + ", limit " + v.limit;
+    var unit = v.unit;
+    return who + " " + v.kind + ": peak " + (+v.peak.toPrecision(4)) + " " + unit + ", limit " + v.limit + " " + unit;
   }
   init();
 })();
