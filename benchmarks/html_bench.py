@@ -33,9 +33,9 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 from benchmarks.run import _stats, machine  # noqa: E402 - the runner's statistics, one home
-from planner.cell import load_cell  # noqa: E402
-from planner.export.html import html_files  # noqa: E402
-from planner.pipeline import plan  # noqa: E402
+from coordmotion.planner.cell import load_cell  # noqa: E402
+from coordmotion.planner.export.html import html_files  # noqa: E402
+from coordmotion.planner.pipeline import plan  # noqa: E402
 from tests.planner.export.chromium import Browser  # noqa: E402 - the browser test's driver, one home
 
 PAPER = ROOT / "cells" / "paper_table2.toml"

@@ -40,9 +40,9 @@ def _install_report_validation() -> None:
         import jsonschema
     except ImportError:  # the test extra is not installed: test_report_schema says so
         return
-    import planner.export.folder  # noqa: F401  (the modules that bind the names, imported now)
-    import planner.report  # noqa: F401
-    import planner.report.json as report
+    import coordmotion.planner.export.folder  # noqa: F401  (the modules that bind the names, imported now)
+    import coordmotion.planner.report  # noqa: F401
+    import coordmotion.planner.report.json as report
 
     validator = jsonschema.Draft202012Validator(json.loads(REPORT_SCHEMA.read_text(encoding="utf-8")))
 
@@ -62,7 +62,7 @@ def _install_report_validation() -> None:
         original = getattr(report, name)
         wrapped = checked(original)
         for module in list(sys.modules.values()):
-            if getattr(module, "__name__", "").startswith("planner") and getattr(module, name, None) is original:
+            if getattr(module, "__name__", "").startswith("coordmotion.planner") and getattr(module, name, None) is original:
                 setattr(module, name, wrapped)
 
 
@@ -87,7 +87,7 @@ def paper_cell_path() -> Path:
 def planned(tmp_path_factory):
     """``planned(cell_path, repair=True) -> (exit status, output folder)`` of ``cli.py plan``,
     computed once per session and cell; the folder is shared: read it, never write into it."""
-    import cli
+    from coordmotion import cli
 
     cache: dict[tuple[str, bool], tuple[int, Path]] = {}
 

@@ -15,9 +15,9 @@ import html
 import json
 from importlib import resources
 
-from planner.export.html_data import scene
-from planner.report import binding_text, to_dict, to_text
-from planner.report.reasons import UNIT
+from coordmotion.planner.export.html_data import scene
+from coordmotion.planner.report import binding_text, to_dict, to_text
+from coordmotion.planner.report.reasons import UNIT
 
 #: The vendored three.js release (npm package ``three``; the last with the classic-script build
 #: and examples/js, which run inline from a file:// page where ES modules cannot be loaded).
@@ -222,8 +222,8 @@ def _licence_note() -> str:
 
 
 def _vendor(name: str) -> str:
-    return resources.files("planner.export").joinpath("vendor", name).read_text(encoding="utf-8")
+    return resources.files("coordmotion.planner.export").joinpath("vendor", name).read_text(encoding="utf-8")
 
 
 def _page(name: str) -> str:
-    return resources.files("planner.export").joinpath("page", name).read_text(encoding="utf-8")
+    return resources.files("coordmotion.planner.export").joinpath("page", name).read_text(encoding="utf-8")

@@ -19,12 +19,12 @@ import math
 
 import numpy as np
 
-from limits.checks import finite_differences
-from limits.clearance import part_corners, station_distances
-from limits.distances import segment_box, segment_segment
-from limits.geometry import BODIES, arm_segments
-from planner.export.plots import clearance_series, decimate, shown_trajectory
-from planner.report.reasons import UNIT
+from coordmotion.limits.checks import finite_differences
+from coordmotion.limits.clearance import part_corners, station_distances
+from coordmotion.limits.distances import segment_box, segment_segment
+from coordmotion.limits.geometry import BODIES, arm_segments
+from coordmotion.planner.export.plots import clearance_series, decimate, shown_trajectory
+from coordmotion.planner.report.reasons import UNIT
 
 #: Frames a second of program time in the 3D view: smooth at 1x, and 23 s of the paper's cell
 #: are ~700 frames (~0.3 MB of JSON).

@@ -12,7 +12,7 @@ import base64
 import html
 import math
 
-from planner.export.html import page_foot, page_head, viewer
+from coordmotion.planner.export.html import page_foot, page_head, viewer
 
 #: Points whose cell file is put on the page at most (each ~1.5 kB): a sweep of more shows the
 #: table for every point and the cells of the first ones only.

@@ -9,13 +9,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from planner.cell import parse_cell
-from planner.export.html_sweep import MAX_CELL_POINTS, sweep_html
-from planner.sweep import results as files
-from planner.sweep.grid import point_data
-from planner.sweep.point import PointResult
-from planner.sweep.spec import Sweep
-from planner.sweep.toml_out import dumps
+from coordmotion.planner.cell import parse_cell
+from coordmotion.planner.export.html_sweep import MAX_CELL_POINTS, sweep_html
+from coordmotion.planner.sweep import results as files
+from coordmotion.planner.sweep.grid import point_data
+from coordmotion.planner.sweep.point import PointResult
+from coordmotion.planner.sweep.spec import Sweep
+from coordmotion.planner.sweep.toml_out import dumps
 
 
 def sweep_page(out: Path, sweep: Sweep, values: list[tuple[float, ...]], rows: list[PointResult],
@@ -30,7 +30,7 @@ def sweep_page(out: Path, sweep: Sweep, values: list[tuple[float, ...]], rows: l
              for r in rows[:MAX_CELL_POINTS]}
     best_plan = None
     if best is not None:
-        from planner.pipeline import plan
+        from coordmotion.planner.pipeline import plan
 
         data = dict(point_data(sweep, values[best.point], base))
         data["name"] = f"{base.name}-point-{best.point}"  # as best.toml names it

@@ -16,10 +16,10 @@ import re
 import numpy as np
 import pytest
 
-import cli
-from limits.clearance import station_distances
-from planner.export.html import script_json
-from planner.export.html_data import CURVE_POINTS, FRAME_RATE_HZ, MAX_FRAMES, body_distances, frame_rows
+from coordmotion import cli
+from coordmotion.limits.clearance import station_distances
+from coordmotion.planner.export.html import script_json
+from coordmotion.planner.export.html_data import CURVE_POINTS, FRAME_RATE_HZ, MAX_FRAMES, body_distances, frame_rows
 from tests.helpers import FIXTURES, PAPER_CELL, tiny_cell_text
 from tests.planner.export.chromium import Browser, chromium_path
 from tests.station import paper_station_cell
@@ -221,8 +221,8 @@ def test_bodies_turn_red_where_the_checker_finds_them_under_the_clearance(browse
     # the raw motion of the paper cell with a pallet under the set-down place (tests/station.py):
     # when the checker's pair distances of robot B are under the clearance, a body of B is red;
     # when they are all beyond the exact band, every body of B is at the far colour
-    from planner.export.html import report_html
-    from planner.pipeline import plan
+    from coordmotion.planner.export.html import report_html
+    from coordmotion.planner.pipeline import plan
 
     cell = paper_station_cell()
     p = plan(cell, repair=False)
@@ -250,7 +250,7 @@ def test_bodies_turn_red_where_the_checker_finds_them_under_the_clearance(browse
 
 @pytest.mark.slow
 def test_sweep_html_sorts_links_each_point_to_its_cell_and_shows_the_best_point(browser, tmp_path):
-    from planner.sweep import run_sweep
+    from coordmotion.planner.sweep import run_sweep
 
     (tmp_path / "tiny.toml").write_text(tiny_cell_text(), encoding="utf-8")
     sweep = tmp_path / "sweep.toml"  # B at 100 mm/s: go; at 50 mm/s: no-go (a longer raw run); -5 mm/s: an error
