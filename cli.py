@@ -2,7 +2,7 @@
 
 The cell file, the outputs and the exit statuses are the contract of docs/cell-format.md.
 
-    python cli.py check CELL [CELL ...] [--json] [--junit FILE] [--no-repair] [--workers N]
+    python cli.py check CELL [CELL ...] [--json] [--junit FILE] [--html FILE] [--no-repair] [--workers N]
     python cli.py plan CELL --out DIR [--no-repair] [--force]
     python cli.py verify CELL PROGRAM_CSV [--json]
     python cli.py sweep SWEEP.toml --out DIR [--workers N] [--scheduler ADDRESS] [--connect-timeout S]
@@ -52,6 +52,7 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("cells", nargs="+", metavar="CELL")
     c.add_argument("--json", action="store_true", help="print the spec's JSON (a list for several cells)")
     c.add_argument("--junit", metavar="FILE", help="also write a JUnit XML file, one test case per cell")
+    c.add_argument("--html", metavar="FILE", help="also write the cell's report.html (3D view, curves) to FILE; one cell")
     c.add_argument("--no-repair", action="store_true", help="the verdict of the raw generator alone")
     c.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     c.add_argument("--workers", default="1", metavar="N",
@@ -229,6 +230,8 @@ def _check(args) -> int:
     from coordmotion.planner.sweep.batch import check_batch, parse_workers
 
     workers = parse_workers(args.workers)  # like a bad --junit path: before any work
+    if args.html:
+        _check_html_target(args)
     if args.junit:  # a JUnit path that cannot work (or is an input) stops the batch before any work
         from coordmotion.planner.export import Named, check_output_file
 
@@ -240,6 +243,11 @@ def _check(args) -> int:
         from coordmotion.planner.export import write_file
 
         _writing(args.junit, lambda: write_file(args.junit, to_junit(cases), *junit_rule))
+    if args.html and cases[0].plan is not None:
+        from coordmotion.planner.export import write_file
+        from coordmotion.planner.export.html import report_html
+
+        _writing(args.html, lambda: write_file(args.html, report_html(cases[0].plan), *_html_rule(args)))
     for c in cases:  # the one-line message of each invalid cell, where people look for errors
         if c.plan is None:
             print(f"error: {c.error}", file=sys.stderr)
@@ -249,6 +257,26 @@ def _check(args) -> int:
     elif any(c.plan is not None for c in cases):
         _emit("\n\n".join(to_text(c.plan) for c in cases if c.plan is not None))
     return _worst(cases)
+
+
+def _check_html_target(args) -> None:
+    """``check --html FILE``: one cell, and a FILE that can be a regular file (before any work)."""
+    from coordmotion.planner.export import check_output_file
+
+    if len(args.cells) != 1:
+        raise InputError(f"--html: writes the report page of one cell; got {len(args.cells)} cells "
+                         "(check them one by one, or use plan --out DIR for each)")
+    check_output_file(args.html, *_html_rule(args))
+
+
+def _html_rule(args) -> tuple[str, list]:
+    """What ``--html FILE`` must not be: the cell, or the JUnit file of the same run."""
+    from coordmotion.planner.export import Named
+
+    others = [Named("the cell", c) for c in args.cells]
+    if args.junit:
+        others.append(Named("the --junit file", args.junit))
+    return "--html", others
 
 
 def _worst(cases) -> int:
@@ -373,7 +401,7 @@ def _sweep(args) -> int:
                          f"the points done are kept in {args.out}: rerun with more memory") from None
     except OSError as exc:
         raise InputError(f"{args.out}: cannot write there ({exc.strerror or exc})") from None
-    _emit(outcome.summary.rstrip("\n") + f"\nwrote results.csv, summary.txt, map.png to {args.out}")
+    _emit(outcome.summary.rstrip("\n") + f"\nwrote results.csv, summary.txt, map.png, sweep.html to {args.out}")
     if outcome.memory_errors:  # those points have no verdict, for the machine's fault: not a no-go
         print(f"error: {args.sweep}: not enough memory for {outcome.memory_errors} of the points (their "
               f"rows in {args.out}/results.csv say so); give the sweep more memory or fewer --workers",

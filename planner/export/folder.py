@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from coordmotion.planner.cell import shown_path, shown_text
-from coordmotion.planner.export import kawasaki, plots
+from coordmotion.planner.export import html, kawasaki, plots
 from coordmotion.planner.export.csv import csv_text
 from coordmotion.planner.export.files import check_output_file, partial_name, write_atomic, write_file
 from coordmotion.planner.export.marker import PLAN_MARKER, listed, marker_text, proof_of, proven, read_marker
@@ -50,11 +50,12 @@ def plan_files(plan: Plan) -> dict[str, str | bytes]:
 
 
 def extra_files(plan: Plan) -> dict[str, str | bytes]:
-    """Kawasaki AS programs and plots, where those writers are available."""
+    """Kawasaki AS programs, plots and report.html, where those writers are available."""
     out: dict[str, str | bytes] = {}
     if plan.program is not None:
         out.update(kawasaki.as_programs(plan))
     out.update(plots.figures(plan))
+    out.update(html.html_files(plan))
     return out
 
 
@@ -63,7 +64,8 @@ def extra_files(plan: Plan) -> dict[str, str | bytes]:
 MARKER = PLAN_MARKER
 _MARKER_HEAD = {"tool": "coordmotion plan output", "format": 2}
 #: Every name a plan may write (plan_files): checked before the work, whichever a cell gets.
-PLAN_NAMES = ("raw.csv", "report.json", "program.csv", "A.as", "B.as", "clearance.png", "joints.png", "xy.png")
+PLAN_NAMES = ("raw.csv", "report.json", "program.csv", "A.as", "B.as", "clearance.png", "joints.png", "xy.png",
+              "report.html")
 
 
 def _marker(folder: Path) -> dict | None:

@@ -37,7 +37,8 @@ RESULTS_PARQUET = "results.parquet"
 SUMMARY = "summary.txt"
 BEST = "best.toml"
 MAP = "map.png"
-OUR_FILES = {MARKER, JOURNAL, RESULTS_CSV, RESULTS_PARQUET, SUMMARY, BEST, MAP}
+SWEEP_HTML = "sweep.html"
+OUR_FILES = {MARKER, JOURNAL, RESULTS_CSV, RESULTS_PARQUET, SUMMARY, BEST, MAP, SWEEP_HTML}
 #: The files the sweep appends to: its own while they start with the bytes the marker lists.
 GROWING = frozenset({JOURNAL, RESULTS_CSV})
 RESULT_COLUMNS = ("verdict", "duration_s", "raw_duration_s", "max_distance_error_mm", "binding",

@@ -13,6 +13,7 @@ from coordmotion.planner.sweep import results as files
 from coordmotion.planner.sweep.engines import (CONNECT_TIMEOUT_S, check_engine, check_workers, default_workers, run_dask,
                                    run_pool, run_serial)
 from coordmotion.planner.sweep.grid import point_data, points
+from coordmotion.planner.sweep.page import sweep_page
 from coordmotion.planner.sweep.plot import write_map
 from coordmotion.planner.sweep.point import NOT_ENOUGH_MEMORY, REASON_CLASSES, PointResult, is_memory_error
 from coordmotion.planner.sweep.progress import Progress
@@ -124,6 +125,7 @@ def finish(out: Path, sweep: Sweep, values: list[tuple[float, ...]], rows: list[
         final[files.RESULTS_PARQUET] = parquet
     if best is not None:
         final[files.BEST] = best_cell_text(sweep, best, values[best.point])
+    final[files.SWEEP_HTML] = sweep_page(out, sweep, values, rows, best, text)
     files.record(out, sweep, final, remove=[] if best is not None else [files.BEST],
                  settle=[files.JOURNAL, files.RESULTS_CSV])
     return SweepOutcome(out, counts, best, text, sum(map(is_memory_error, rows)))
