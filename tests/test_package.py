@@ -54,7 +54,8 @@ def shipped_sources() -> list[Path]:
                 break
         else:
             folder = ROOT / Path(*parts)
-        files += sorted(folder.glob("*.py"))
+        excluded = conf.get("exclude-package-data", {}).get(package, [])  # data folders' scripts, not shipped
+        files += sorted(f for f in folder.glob("*.py") if not any(f.match(pattern) for pattern in excluded))
     return files
 
 

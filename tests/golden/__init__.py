@@ -26,9 +26,13 @@ HASHES = Path(__file__).with_name("hashes.json")
 
 
 def digest(folder: Path) -> dict[str, str | None]:
-    """File name -> sha256 hex of that output of a plan folder (None where the plan wrote none)."""
-    return {name: hashlib.sha256((folder / name).read_bytes()).hexdigest() if (folder / name).exists() else None
-            for name in FILES}
+    """File name -> sha256 hex of that output of a plan folder (None where the plan wrote none),
+    of its bytes with this checkout's own location left out: report.json names the cell by the
+    path it was given, and the tests give the bundled cells' absolute paths, which differ from
+    one clone to the next (CI plans in a clone of its own)."""
+    here = str(ROOT).encode() + b"/"
+    return {name: hashlib.sha256((folder / name).read_bytes().replace(here, b"")).hexdigest()
+            if (folder / name).exists() else None for name in FILES}
 
 
 def key(cell: Path) -> str:
