@@ -47,7 +47,7 @@ def test_the_patterns_catch_what_they_are_for():
 
 def test_no_shipped_file_points_outside_the_repository():
     files = shipped_files()
-    assert ROOT / "README.md" in files and ROOT / "planner" / "cell.py" in files
+    assert ROOT / "README.md" in files and ROOT / "planner" / "cell" / "loader.py" in files
     found = []
     for path in files:
         try:

@@ -1,4 +1,4 @@
-"""cell.schema.json, generated from the key table of planner/cell.py (one source for both).
+"""cell.schema.json, generated from the key table of planner/cell/table.py (one source for both).
 
 The loader validates a cell with its own checks so that every message names the file, the key
 path, what was expected and the close match of a misspelt key; the JSON Schema that editors
@@ -21,9 +21,10 @@ import json
 import math
 
 from coordmotion.limits.models import MODELS
-from coordmotion.planner import cell as c
+from coordmotion.planner.cell import table as c
 from coordmotion.limits.geometry import BODIES
 from coordmotion.planner import controllers as ctl
+from coordmotion.planner.cell.model import ROBOT_NAMES
 from coordmotion.planner.schemas import SCHEMA_DIR
 
 CELL_SCHEMA_FILE = SCHEMA_DIR / "cell.schema.json"
@@ -56,8 +57,8 @@ _MEANING = {  # one line each, shown by editors on hover; the contract says the 
 
 def _number(name: str) -> dict:
     out: dict = {"type": "number"}
-    if name in c._RANGES:
-        low, high, inclusive, _unit = c._RANGES[name]
+    if name in c.RANGES:
+        low, high, inclusive, _unit = c.RANGES[name]
         out["minimum" if inclusive else "exclusiveMinimum"] = low
         if not math.isinf(high):
             out["maximum"] = high
@@ -66,11 +67,11 @@ def _number(name: str) -> dict:
 
 def _vector(name: str, kind: str) -> dict:
     counts = [int(n) for n in kind.split(":")[1].split("|")]
-    bound, angle_bound = c._VECTOR_BOUNDS[name]
-    low = c.RATE_MINIMUMS[name] if name in c._RATE_KEYS else -bound
+    bound, angle_bound = c.VECTOR_BOUNDS[name]
+    low = c.RATE_MINIMUMS[name] if name in c.RATE_KEYS else -bound
     element = {"type": "number", "minimum": low, "maximum": bound}
     out: dict = {"type": "array", "minItems": min(counts), "maxItems": max(counts),
-                 "description": c._UNITS[name]}
+                 "description": c.UNITS[name]}
     if angle_bound is None:
         out["items"] = element
     else:  # x, y, z within the position bound; gamma (the 4th) within the angle bound
@@ -122,7 +123,7 @@ def _handshake() -> dict:
 def cell_schema() -> dict:
     """The JSON Schema (draft-07: the draft Taplo and the common validators all read) of a cell
     file's data model (the parsed TOML)."""
-    limits = _table(c._LIMITS, (), {})
+    limits = _table(c.LIMITS_KEYS, (), {})
     offset = {"type": "number", "minimum": -c.TOOL_OFFSET_MM, "maximum": c.TOOL_OFFSET_MM}
     angle = {"type": "number", "minimum": -c.TOOL_ANGLE_DEG, "maximum": c.TOOL_ANGLE_DEG}
     tool = {"type": "array", "items": [offset] * 3 + [angle] * 3, "additionalItems": False, "minItems": 6,
@@ -136,7 +137,7 @@ def cell_schema() -> dict:
                                                     "description": "x, y, z in mm, tool flange frame"}}}
     size = {"type": "number", "exclusiveMinimum": 0, "maximum": c.MAX_STATION_MM, "description": "mm"}
     geometry = {"type": "object", "properties": {n: size for n in BODIES}, "additionalProperties": False}
-    robot = _table(c._ROBOT, _REQUIRED_ROBOT, {"limits": limits, "tool": tool, "payload": payload,
+    robot = _table(c.ROBOT_KEYS, _REQUIRED_ROBOT, {"limits": limits, "tool": tool, "payload": payload,
                                                "geometry": geometry})
     part = {"type": "object", "properties": {"width": size, "height": size}, "required": ["width", "height"],
             "additionalProperties": False}
@@ -144,12 +145,12 @@ def cell_schema() -> dict:
     obstacle = {"type": "object", "required": ["name", "min", "max"], "additionalProperties": False,
                 "properties": {"name": _value("name", "string"), "min": corner, "max": corner}}
     obstacles = {"type": "array", "items": obstacle, "maxItems": c.MAX_OBSTACLES}
-    robots = {"type": "object", "properties": {n: robot for n in c.ROBOT_NAMES},
-              "required": list(c.ROBOT_NAMES), "additionalProperties": False}
+    robots = {"type": "object", "properties": {n: robot for n in ROBOT_NAMES},
+              "required": list(ROBOT_NAMES), "additionalProperties": False}
     controllers = {"type": "object", "properties": {n: _handshake() for n in ctl.ROBOT_NAMES},
                    "additionalProperties": False}
-    frames = _table(c._FRAMES, ("b_in_a",), {})
-    top = _table(c._TOP, ("frames", "robots"), {"frames": frames, "robots": robots, "controllers": controllers,
+    frames = _table(c.FRAMES_KEYS, ("b_in_a",), {})
+    top = _table(c.TOP_KEYS, ("frames", "robots"), {"frames": frames, "robots": robots, "controllers": controllers,
                                                    "part": part, "obstacles": obstacles})
     return {
         "$schema": "http://json-schema.org/draft-07/schema#",

@@ -93,9 +93,9 @@ def plot_axes_of(sweep: Sweep, plot: str | None) -> tuple[int, ...]:
         except CellError:
             path = None
         if path not in by_path:
-            from coordmotion.planner.cell import _suggest
+            from coordmotion.planner.cell.keys import suggest
 
-            raise CellError(f"--plot: {name!r} is not an axis of {sweep.path}" + _suggest(name, keys))
+            raise CellError(f"--plot: {name!r} is not an axis of {sweep.path}" + suggest(name, keys))
         out.append(by_path[path])
     return tuple(out)
 

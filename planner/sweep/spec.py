@@ -18,9 +18,11 @@ from pathlib import Path
 
 import numpy as np
 
+from coordmotion.planner.cell import MAX_CELL_BYTES, Cell, CellError, parse_cell
 # The cell reader's own wording for numbers, values and close matches: one home for each rule.
-from coordmotion.planner.cell import (MAX_CELL_BYTES, Cell, CellError, _describe, _Reader, _suggest, open_bounded, parse_cell,
-                          shown_path, unreadable)
+from coordmotion.planner.cell.keys import Reader, describe, suggest
+from coordmotion.planner.files import open_bounded, unreadable
+from coordmotion.planner.text import shown_path
 
 #: Most points a sweep may have: at about a second per point this is a day on a 2-core machine
 #: and an hour on a 50-core cluster; a larger grid is far more likely a typo (steps = 10000).
@@ -127,7 +129,7 @@ def _axis(shown: str, i: int, raw: dict, base: Cell, cell_data: dict, cell_path:
                         f"\"robots.B.task_frame[0]\", got {_shown_value(key)}")
     path = parse_key_path(key, f"{where}.key")
     check_key_path(path, key, base, cell_data, f"{where}.key", cell_path)
-    return Axis(key, path, _values(raw, _Reader(shown), f"axis[{i}]"))
+    return Axis(key, path, _values(raw, Reader(shown), f"axis[{i}]"))
 
 
 def _check_range(shown: str, i: int, raw: dict, axis: Axis, base: Cell, cell_data: dict, cell_path: str) -> None:
@@ -158,7 +160,7 @@ def _check_range(shown: str, i: int, raw: dict, axis: Axis, base: Cell, cell_dat
 def _known_keys(table: dict, allowed: tuple[str, ...], where: str) -> None:
     for key in table:
         if key not in allowed:
-            raise CellError(f"{where}{key}: unknown key" + _suggest(key, allowed))
+            raise CellError(f"{where}{key}: unknown key" + suggest(key, allowed))
 
 
 def parse_key_path(key: str, where: str) -> tuple:
@@ -238,7 +240,7 @@ def _explain_missing(path: tuple, bad: int, in_file: dict, base: Cell, key: str,
     # numbers (a limits table left out: velocity, acceleration, jerk)
     choices = list(in_file) or fields_there
     if choices:
-        raise CellError(missing + _suggest(part, choices))
+        raise CellError(missing + suggest(part, choices))
     raise CellError(missing + "; expected a key the cell file sets, or a limit left to its default")
 
 
@@ -319,7 +321,7 @@ def _holds_numbers(value: object) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
-def _values(raw: dict, reader: _Reader, key: str) -> tuple[float, ...]:
+def _values(raw: dict, reader: Reader, key: str) -> tuple[float, ...]:
     where = f"{reader.path}: {key}"
     has_list = "values" in raw
     has_range = [k for k in ("from", "to", "steps") if k in raw]
@@ -358,4 +360,4 @@ def _shown_path(path: tuple) -> str:
 
 
 def _shown_value(raw: object) -> str:
-    return "nothing" if raw is None else _describe(raw)
+    return "nothing" if raw is None else describe(raw)

@@ -641,15 +641,15 @@ def test_a_generator_run_past_the_memory_budget_is_stopped(monkeypatch):
     doc = _slow_doc()
     doc["sample_time"] = 1e-4  # 4 s: 40 001 rows when run
     cell = parse_cell(doc, "cell.toml", "cell")
-    monkeypatch.setattr(planner.raw, "raw_rows_allowed", lambda cell: 5000)  # a budget of 5000 rows
+    monkeypatch.setattr(coordmotion.planner.raw, "raw_rows_allowed", lambda cell: 5000)  # a budget of 5000 rows
     with pytest.raises(WorkExceeded) as info:
-        planner.raw.generate_raw(cell)
+        coordmotion.planner.raw.generate_raw(cell)
     message = str(info.value)
     # the batch loop looks every 4096 steps: at 4096 rows it is within, at 8192 past the budget
     assert message.startswith("cell.toml: max_duration: the generator ran 8,192 rows (0.8 s) without ending, "
                               "past its estimate of "), message
-    monkeypatch.setattr(planner.raw, "raw_rows_allowed", lambda cell: 50_000)
-    assert planner.raw.generate_raw(cell).reached
+    monkeypatch.setattr(coordmotion.planner.raw, "raw_rows_allowed", lambda cell: 50_000)
+    assert coordmotion.planner.raw.generate_raw(cell).reached
 
 
 @pytest.mark.parametrize("out, fragment", [
