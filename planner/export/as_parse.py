@@ -25,8 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
-from coordmotion.planner.cell import unreadable
 from coordmotion.planner.controllers import INPUT_SIGNALS, OUTPUT_SIGNALS
+from coordmotion.planner.files import unreadable
 
 #: The longest AS program name (characters).
 AS_NAME_MAX = 15

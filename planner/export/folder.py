@@ -20,10 +20,11 @@ import tempfile
 from pathlib import Path
 
 
-from coordmotion.planner.cell import open_bounded, shown_path, shown_text
 from coordmotion.planner.export import kawasaki, plots
 from coordmotion.planner.export.csv import csv_text
+from coordmotion.planner.files import open_bounded
 from coordmotion.planner.report.json import to_dict
+from coordmotion.planner.text import shown_path, shown_text
 from coordmotion.planner.types import Plan
 
 def plan_files(plan: Plan) -> dict[str, str | bytes]:

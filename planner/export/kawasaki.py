@@ -42,9 +42,9 @@ import numpy as np
 
 from coordmotion.limits.tolerances import AS_VIA_TOLERANCE_DEG as JOINT_TOLERANCE_DEG
 from coordmotion.limits.tolerances import STEP_COUNT_SLACK
-from coordmotion.planner.cell import wrap_words
 from coordmotion.planner.controllers import Controllers, Payload, Tool
 from coordmotion.planner.pair import tcp_of_joints
+from coordmotion.planner.text import wrap_words
 from coordmotion.planner.version import VERSION
 
 #: Longest segment between via points (s): keeps the controller's own speed profile local, so
