@@ -32,6 +32,7 @@ if str(ROOT) not in sys.path:
 
 import numpy as np  # noqa: E402
 
+from benchmarks.stats import stats  # noqa: E402
 from coordmotion.limits.clearance import ArmPlacement, Obstacle, PartBox, Station, clearance_findings  # noqa: E402
 from coordmotion.limits.distances import segment_box  # noqa: E402
 from coordmotion.limits.geometry import NOMINAL_ZD130S, arm_segments, base2za_of  # noqa: E402
@@ -60,8 +61,6 @@ def paper_station_and_program():
 
 
 def bench_clearance(station, joints, sample_time, repeats: int = 11, warm: int = 2) -> dict:
-    from benchmarks.run import _stats  # here, not at the top: run.py imports this module
-
     for _ in range(warm):
         clearance_findings(station, joints, sample_time)
     times = []
@@ -71,7 +70,7 @@ def bench_clearance(station, joints, sample_time, repeats: int = 11, warm: int =
         times.append((time.perf_counter() - t0) * 1e3)
     near = (result.distance_mm < result.horizon_mm).mean(axis=0)
     return {
-        "clearance_check_ms": _stats(times),  # the runner's statistics, one home
+        "clearance_check_ms": stats(times),  # the benchmarks' statistics, one home
         "samples": int(joints.shape[0]),
         "pairs": [f"{r or 'part'}-{against}" for r, against in result.pairs],
         "share_under_horizon": [round(float(x), 4) for x in near],

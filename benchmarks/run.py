@@ -39,6 +39,8 @@ if str(ROOT) not in sys.path:
 import numpy as np  # noqa: E402
 
 from benchmarks.naive import NaiveStepper  # noqa: E402
+# _stats: the name the benchmarks of their own import from here (online_clearance_bench.py)
+from benchmarks.stats import stats as _stats  # noqa: E402
 from coordmotion.limits.checks import PairLimits, check_program  # noqa: E402
 from coordmotion.limits.kinematics import fk, ik  # noqa: E402
 from coordmotion.planner.cell import load_cell  # noqa: E402
@@ -74,14 +76,6 @@ UNITS = {
 #: programmed speeds divided by a factor, so the same path gives many more rows: (sample time s,
 #: slow-down) 1.16 M rows; the --quick smoke run keeps the speeds, 0.23 M rows.
 LONG_CELL, LONG_CELL_QUICK = (1e-4, 5.0), (1e-4, 1.0)
-
-
-def _stats(samples: list[float], **extra) -> dict:
-    med = statistics.median(samples)
-    out = {"median": med, "n": len(samples), "min": min(samples), "max": max(samples),
-           "spread_rel": (max(samples) - min(samples)) / med if med else None}
-    out.update(extra)
-    return out
 
 
 def machine() -> dict:
