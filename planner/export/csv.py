@@ -14,8 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
-from coordmotion.planner.cell import open_bounded, shown_path, shown_text, unreadable
+from coordmotion.planner.files import open_bounded, unreadable
 from coordmotion.planner.report.json import CSV_COLUMN_UNITS
+from coordmotion.planner.text import shown_path, shown_text
 from coordmotion.planner.types import Trajectory
 
 #: t, A.jt1..A.jt4, B.jt1..B.jt4, A.x, A.y, A.z, A.gamma, B.x, .. B.gamma (units: the report's columns)

@@ -20,10 +20,11 @@ from dataclasses import dataclass
 from typing import Callable
 
 from coordmotion.planner import pipeline  # pipeline.plan looked up at each call: a test may replace it
-from coordmotion.planner.cell import CellError, load_cell, shown_path
+from coordmotion.planner.cell import CellError, load_cell
 from coordmotion.planner.report import CheckedCell
 from coordmotion.planner.sweep.engines import MOST_WORKERS, check_workers, parse_workers  # noqa: F401  (cli's names)
 from coordmotion.planner.sweep.one_thread import pin
+from coordmotion.planner.text import shown_path
 
 #: The JUnit error type (CheckedCell.error_type) of a cell whose worker process died.
 WORKER_DIED = "worker died"
