@@ -31,6 +31,7 @@ from coordmotion.planner.export.files import check_output_file, partial_name, wr
 from coordmotion.planner.export.marker import PLAN_MARKER, listed, marker_text, proof_of, proven, read_marker
 from coordmotion.planner.export.paths import Named, OutputFolderError, check_apart, hidden_stem, leftover_pid, process_gone
 from coordmotion.planner.report.json import to_dict
+from coordmotion.planner.text import shown_path, shown_text
 from coordmotion.planner.types import Plan
 
 __all__ = ["MARKER", "OutputFolderError", "PLAN_NAMES", "check_output_file", "check_output_folder",
