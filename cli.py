@@ -220,7 +220,8 @@ def _plan(args) -> int:
 def _verify(args) -> int:
     from coordmotion.planner.cell import load_cell, most_rows
     from coordmotion.planner.export import read_program_csv
-    from coordmotion.planner.verify import ends_inside_a_row, verify_csv
+    from coordmotion.planner.report import verification_dict, verification_text
+    from coordmotion.planner.verify import ends_inside_a_row, verify_rows
 
     cell = load_cell(args.cell)
     try:
@@ -228,11 +229,11 @@ def _verify(args) -> int:
         cut_off = ends_inside_a_row(args.program)
     except (OSError, ValueError) as exc:
         raise InputError(str(exc)) from None
-    result = verify_csv(cell, t, joints, cut_off=cut_off)
+    result = verify_rows(cell, t, joints, cut_off=cut_off)
     if args.json:
-        _emit(json.dumps(result.as_dict(), indent=2, allow_nan=False))
+        _emit(json.dumps(verification_dict(result), indent=2, allow_nan=False))
     else:
-        _emit(result.text())
+        _emit(verification_text(result))
     return EXIT_GO if result.go else EXIT_NO_GO
 
 

@@ -18,6 +18,7 @@ runs with repair=True and ``uniform_slowdown_ratio`` is measured) and planner/re
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import datetime
 import gc
 import importlib.util
@@ -339,7 +340,7 @@ def bench_cycle(quick: bool) -> dict:
                           "raw_duration_s": p.raw.trajectory.duration_s,
                           "optimal_s": timing[0].optimal_duration_s if timing else None,
                           "ratio": timing[0].ratio_to_optimal if timing else None,
-                          "top_binding": p.binding[0] if p.binding else None, "plan_s": wall}
+                          "top_binding": dataclasses.asdict(p.binding[0]) if p.binding else None, "plan_s": wall}
     def worst(jerk: bool):
         ratios = [c["ratio"] if c["ratio"] is not None else math.inf
                   for c in per_cell.values() if c["jerk"] == jerk]

@@ -131,6 +131,16 @@ class Station:
         return self.clearance_mm + CLEARANCE_EXACT_BAND_MM
 
 
+def body_name(robot: str | None) -> str:
+    """A body of :attr:`Station.pairs` in words: "robot A", "the part" (None), "obstacle 'pallet'"
+    ("obstacle:pallet"); the one naming of the bodies the planner's messages and reports use."""
+    if robot is None:
+        return "the part"
+    if robot.startswith("obstacle:"):
+        return f"obstacle '{robot.split(':', 1)[1]}'"
+    return f"robot {robot}"
+
+
 @dataclass(frozen=True)
 class ClearanceFinding:
     """A pair closer than the clearance: robot "A"/"B" (None: the part), against "B" or

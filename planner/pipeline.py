@@ -1,4 +1,4 @@
-"""The whole run for one cell: raw run -> repair -> verify -> Plan.
+"""The whole run for one cell: raw run -> repair -> verify -> Plan; and a program CSV's verification.
 
 Data flows one way (docs/cell-format.md, "Output"): a :class:`~planner.cell.Cell` goes in, a
 :class:`~planner.types.Plan` comes out (the raw trajectory, the final program, the report's
@@ -8,13 +8,15 @@ facts); the raw run is :mod:`planner.raw`, the repair :mod:`planner.repair`, the
 
 from __future__ import annotations
 
-from coordmotion.planner.cell import Cell
+import os
+
+from coordmotion.planner.cell import Cell, most_rows
 from coordmotion.planner.raw import generate_raw
 from coordmotion.planner.repair import repair_plan
 from coordmotion.planner.repair.pace import binding_of, raw_speeds
-from coordmotion.planner.report.reasons import reasons_for, warnings_for
+from coordmotion.planner.report.reasons import warnings_for
 from coordmotion.planner.types import Plan, Progress
-from coordmotion.planner.verify import merge, verify_program
+from coordmotion.planner.verify import Verification, ends_inside_a_row, merge, program_violations, verify_rows
 
 
 def plan(cell: Cell, *, repair: bool = True, progress: Progress | None = None) -> Plan:
@@ -23,11 +25,25 @@ def plan(cell: Cell, *, repair: bool = True, progress: Progress | None = None) -
     warnings = warnings_for(cell, raw.trajectory)
     if repair:
         return repair_plan(cell, raw, warnings, progress)
-    final = merge(raw.violations, verify_program(cell, raw.trajectory))
+    final = merge(raw.violations, program_violations(cell, raw.trajectory))
     program = None if final else raw.trajectory
     binding = ()
     if program is not None:  # the raw run itself, at its own pace
         traj = raw.trajectory
         tcp_paths = [traj.tcp[:, 0:3], traj.tcp[:, 4:7]]
         binding = binding_of(cell, traj, traj.t, traj.t, raw_speeds(tcp_paths, traj.t))
-    return Plan(cell, raw, program, final, (), warnings, reasons_for(cell, raw, final, raw.trajectory), binding)
+    return Plan(cell, raw, program, final, (), warnings, raw.causes, binding, checked=raw.trajectory)
+
+
+def verify_csv(cell: Cell, path: str | os.PathLike) -> Verification:
+    """Re-check a program CSV someone already has, as ``cli.py verify`` does: its rows (at most
+    :func:`~planner.cell.most_rows`), its time column against the cell's sample_time, a last row
+    cut off, then every limit from its joints (:func:`~planner.verify.verify_rows`).
+
+    Raises ValueError naming the file, the row and the column for a file that is not a program
+    CSV, OSError for one that cannot be read.
+    """
+    from coordmotion.planner.export.csv import read_program_csv  # the writer's package: only where a CSV is read
+
+    t, joints = read_program_csv(path, max_rows=most_rows())
+    return verify_rows(cell, t, joints, cut_off=ends_inside_a_row(path))

@@ -1,16 +1,21 @@
-"""The values the stages pass on: Trajectory, RawRun, Repair, Plan, and their statuses as enums.
+"""The values the stages pass on: Trajectory, RawRun, Repair, Plan, their statuses and their causes.
 
 Every result is a frozen dataclass built once: a stage builds its pieces, then the value
 (docs/cell-format.md, "Output": Plan is what report.json and the written files are made of).
 Statuses and repair kinds are :class:`enum.StrEnum`, so they print and serialise as the
 contract's strings ("ok", "retime", ...) and compare equal to them.
+
+Causes are data, never words: a repair carries why it was made (:data:`RepairCause`), a plan
+why it is no-go (:data:`Cause`, besides its final violations), as small frozen records of
+numbers and names; :attr:`Plan.go` is computed from them. Only :mod:`planner.report` turns
+them into sentences (the text report, report.json's reasons, the JUnit messages).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from enum import StrEnum
-from typing import TYPE_CHECKING, Callable
+from typing import TYPE_CHECKING, Callable, Union
 
 import numpy as np
 
@@ -46,6 +51,9 @@ class RepairMethod(StrEnum):
     BRANCH = "branch"
     JOINT_RANGE = "joint-range"
     CLEARANCE = "clearance"  # the path bent to keep the station's clearance (and the joint ranges)
+    # the timings (report.json gives each its description: planner.report.json.METHOD_TEXT)
+    TOPP_RA = "topp-ra"  # exact stage LPs, constant path acceleration per interval
+    TOPP_RA_JERK = "topp-ra-jerk"  # a jerk budget, then time-window smoothing
 
 
 @dataclass(frozen=True)
@@ -77,9 +85,17 @@ class RawRun:
     """The generator's trajectory before any repair, and what its online checks found."""
 
     trajectory: Trajectory
-    violations: list[Violation]
+    violations: tuple[Violation, ...]
     reached: bool  # both goals reached (and the distance settled) before max_duration
     diverged_at: float | None = None  # s: the corrector blew up (|dl| >= l0) and the run stopped
+
+    def __post_init__(self):
+        object.__setattr__(self, "violations", tuple(self.violations))
+
+    @property
+    def causes(self) -> tuple["Cause", ...]:
+        """What the run says is wrong beyond its violations: a corrector that diverged."""
+        return () if self.diverged_at is None else (CorrectorDiverged(self.diverged_at),)
 
 
 @dataclass(frozen=True)
@@ -89,9 +105,72 @@ class TimingCost:
     duration_before_s: float
     duration_after_s: float
     optimal_duration_s: float | None  # None where the optimum is not finite
-    optimal_under: str
     ratio_to_optimal: float | None
     limit_scale: float
+
+
+# --- why a repair was made ---------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class DistanceDrift:
+    """rigid-length: the corrector let the TCP-TCP distance drift over the tolerance (mm)."""
+
+    drift_mm: float  # the largest |change| of the raw run
+    tolerance_mm: float
+    distance_mm: float  # the initial TCP-TCP distance the TCPs are moved back to
+
+
+@dataclass(frozen=True)
+class BranchTurn:
+    """branch: one joint column taken whole turns further, to stay inside its range (deg)."""
+
+    robot: str
+    joint: int  # 1 or 4
+    turn_deg: int  # a multiple of 360
+    position_min: float
+    position_max: float
+
+
+@dataclass(frozen=True)
+class PathReplan:
+    """joint-range or clearance: the path bent by the re-planner; ``crowded`` the raw (or bent)
+    run's clearance violations it answered (empty for joint-range), ``clearance_mm`` the cell's
+    clearance, ``solver_message`` the re-planner's own account of its solve."""
+
+    solver_message: str
+    crowded: tuple[Violation, ...] = ()
+    clearance_mm: float = 0.0
+
+
+@dataclass(frozen=True)
+class RawTimingBreaks:
+    """retime or jerk that succeeded: the raw run's velocity, acceleration and jerk violations
+    (empty: the raw program only starts and ends with a step in speed)."""
+
+    violations: tuple[Violation, ...]
+
+
+@dataclass(frozen=True)
+class TimingFailure:
+    """retime or jerk that found no program meeting every limit at the output period.
+
+    ``solver_message``: the timing's account of its last failure (None: none failed);
+    ``untimeable``: what the last timed program breaks that no timing can fix (the search
+    stopped there); ``still_breaking``: how many limits the last sampled program broke;
+    ``limit_scale_floor``: the tightest limit scale tried.
+    """
+
+    kind: "RepairKind"
+    period_s: float
+    solver_message: str | None
+    untimeable: tuple[Violation, ...]
+    still_breaking: int
+    limit_scale_floor: float
+
+
+#: Why a repair was made (or failed): one of these records, worded only by planner.report.
+RepairCause = Union[DistanceDrift, BranchTurn, PathReplan, RawTimingBreaks, TimingFailure]
 
 
 @dataclass(frozen=True)
@@ -99,15 +178,57 @@ class Repair:
     """One repair the plan applied (or tried): report.json ``repairs[]``.
 
     ``status`` is set where the repair can fail (re-planning, a timing that found nothing);
-    ``max_shift_mm`` only for rigid-length, ``cost`` only for a timing that succeeded.
+    ``max_shift_mm`` only for rigid-length, ``cost`` only for a timing that succeeded;
+    ``cause`` why it was made, the report's ``reason`` in words.
     """
 
     kind: RepairKind
-    reason: str
-    method: RepairMethod | str | None = None
+    cause: RepairCause
+    method: RepairMethod | None = None
     status: Status | None = None
     max_shift_mm: float | None = None
     cost: TimingCost | None = None
+
+
+# --- why a plan is no-go, besides its final violations -------------------------------------
+
+
+@dataclass(frozen=True)
+class CorrectorDiverged:
+    """The distance corrector blew up (|change| as large as the object) at ``t_s``; the run stopped."""
+
+    t_s: float
+
+
+@dataclass(frozen=True)
+class RepairFailed:
+    """A repair that found nothing (a clearance re-plan without a path): its own cause first."""
+
+    repair: Repair
+
+
+@dataclass(frozen=True)
+class StillTooClose:
+    """A clearance re-plan whose timed, verified program still breaks the clearance (mm)."""
+
+    clearance_mm: float
+    violations: tuple[Violation, ...]
+
+
+#: Why a plan is no-go before its final violations: worded only by planner.report.
+Cause = Union[CorrectorDiverged, RepairFailed, StillTooClose, TimingFailure]
+
+
+@dataclass(frozen=True)
+class BindingEntry:
+    """One entry of report.json final.binding: the share (0..1) of the program's rows whose
+    pace this limit sets; ``kind`` velocity, acceleration, jerk (a robot's joint), "pace" (the
+    pace cap) or "none" (no limit within its threshold), robot and joint None for the last two."""
+
+    robot: str | None
+    joint: int | None
+    kind: str
+    share: float
 
 
 @dataclass(frozen=True)
@@ -115,7 +236,10 @@ class Plan:
     """What the pipeline produced for one cell, built once at the end of the run.
 
     ``program`` is the final, limit-respecting program, None where there is none; ``binding``
-    the entries of report.json final.binding (what sets the cycle time).
+    the entries of report.json final.binding (what sets the cycle time); ``causes`` why it is
+    no-go besides ``final_violations``, the root cause first; ``checked`` the trajectory the
+    final violations were found in (the raw run, or a timed program that failed its check),
+    where the report places them.
     """
 
     cell: "Cell"
@@ -124,13 +248,15 @@ class Plan:
     final_violations: tuple[Violation, ...]
     repairs: tuple[Repair, ...] = ()
     warnings: tuple[str, ...] = ()
-    reasons: tuple[str, ...] = ()
-    binding: tuple[dict, ...] = ()
+    causes: tuple[Cause, ...] = ()
+    binding: tuple[BindingEntry, ...] = ()
+    checked: Trajectory | None = None
 
     def __post_init__(self):
-        for name in ("final_violations", "repairs", "warnings", "reasons", "binding"):
+        for name in ("final_violations", "repairs", "warnings", "causes", "binding"):
             object.__setattr__(self, name, tuple(getattr(self, name)))
 
     @property
     def go(self) -> bool:
-        return self.program is not None and not self.final_violations and not self.reasons
+        """A program, nothing it breaks, nothing else wrong: from the data alone, never from words."""
+        return self.program is not None and not self.final_violations and not self.causes

@@ -1,9 +1,11 @@
 """Verification of a whole program at its output period, and ``cli.py verify``.
 
 A limit is met when the written program, re-checked at its output period, meets it
-(docs/cell-format.md, "Verification"): :func:`verify_program` re-checks joint range, velocity,
-acceleration and jerk by the one checker and the TCP-TCP distance, the start and the goals from
-FK of the joints. :func:`verify_csv` does the same for a program someone already has.
+(docs/cell-format.md, "Verification"): :func:`program_violations` re-checks joint range,
+velocity, acceleration and jerk by the one checker and the TCP-TCP distance, the start and the
+goals from FK of the joints; :func:`verify_program` gives that as a :class:`Verification`, and
+:func:`verify_rows` the same for the rows of a program someone already has (the CSV itself:
+:func:`planner.pipeline.verify_csv`). The words are :mod:`planner.report`'s.
 """
 
 from __future__ import annotations
@@ -18,13 +20,10 @@ from coordmotion.limits.clearance import clearance_violations
 from coordmotion.limits.tolerances import TIME_GRID_TOLERANCE_S
 from coordmotion.planner.cell import Cell
 from coordmotion.planner.pair import distance_change_of_joints, program_of_joints
-from coordmotion.planner.report.json import json_ready, peaks
-from coordmotion.planner.report.reasons import reason_text
-from coordmotion.planner.schemas import VERIFY_SCHEMA_ID
 from coordmotion.planner.types import Trajectory
 
 
-def verify_program(cell: Cell, program: Trajectory) -> list[Violation]:
+def program_violations(cell: Cell, program: Trajectory) -> list[Violation]:
     """Re-check a whole program from its joints alone, at its output period.
 
     Joint range, velocity, acceleration, jerk by the one checker; the TCP-TCP distance, the
@@ -57,45 +56,26 @@ def merge(*lists: list[Violation]) -> list[Violation]:
 
 @dataclass(frozen=True)
 class Verification:
-    """The result of :func:`verify_csv`: the program read, what it breaks, what the file lacks."""
+    """The result of :func:`verify_program` and :func:`verify_rows`: the program, what it
+    breaks, what its file lacks (report words: :func:`planner.report.verification_dict`)."""
 
     cell: Cell
     program: Trajectory
-    violations: list[Violation]
-    problems: list[str]  # what is wrong with the file itself (its time column)
+    violations: tuple[Violation, ...]
+    problems: tuple[str, ...] = ()  # what is wrong with the file itself (its time column)
+
+    def __post_init__(self):
+        for name in ("violations", "problems"):
+            object.__setattr__(self, name, tuple(getattr(self, name)))
 
     @property
     def go(self) -> bool:
         return not self.violations and not self.problems
 
-    def as_dict(self) -> dict:
-        return json_ready({
-            "schema": VERIFY_SCHEMA_ID,  # planner/schemas/verify.schema.json
-            "cell": self.cell.name,
-            "verdict": "go" if self.go else "no-go",
-            "duration_s": self.program.duration_s,
-            "violations": [v.as_dict() for v in self.violations],
-            "peak": peaks(self.program.joints, self.cell.sample_time),
-            "reasons": self.problems + [self._reason(v) for v in self.violations],
-        })
 
-    def _reason(self, v: Violation) -> str:
-        """A violation in words; a goal missed at the last row names that row: a file that stops
-        short is far more often a cut-off CSV than an arm that cannot follow its path."""
-        if v.kind != "goal" or v.at_start:
-            return reason_text(self.cell, v, self.violations, self.program)
-        rows = self.program.joints.shape[0]
-        return (f"robot {v.robot}'s program ends {v.peak:.3f} mm from its goal at its last row, row "
-                f"{rows + 1} (t = {self.program.duration_s:.3f} s; row 1 is the header): if the CSV "
-                "was cut short, write it again in full; else the arm cannot follow the programmed "
-                "TCP path to the end (see the other reasons)")
-
-    def text(self) -> str:
-        head = "GO" if self.go else "NO-GO"
-        lines = [f"{head}  {self.cell.name}: program of {self.program.duration_s:.3f} s "
-                 f"({self.program.joints.shape[0]} rows at {self.cell.sample_time:g} s)"]
-        lines += [f"  reason: {r}" for r in self.as_dict()["reasons"]]
-        return "\n".join(lines)
+def verify_program(cell: Cell, program: Trajectory) -> Verification:
+    """A whole program re-checked at its output period (:func:`program_violations`)."""
+    return Verification(cell, program, program_violations(cell, program))
 
 
 def ends_inside_a_row(path) -> bool:
@@ -109,7 +89,7 @@ def ends_inside_a_row(path) -> bool:
         return f.read(1) not in (b"\n", b"\r")
 
 
-def verify_csv(cell: Cell, t: np.ndarray, joints: np.ndarray, *, cut_off: bool = False) -> Verification:
+def verify_rows(cell: Cell, t: np.ndarray, joints: np.ndarray, *, cut_off: bool = False) -> Verification:
     """Re-check rows (t, joints) from first principles: limits, distance and goals by FK.
     ``cut_off``: the file ended inside its last row (:func:`ends_inside_a_row`)."""
     dt = cell.sample_time
@@ -124,4 +104,4 @@ def verify_csv(cell: Cell, t: np.ndarray, joints: np.ndarray, *, cut_off: bool =
         problems.append(f"row {k + 1}: t = {t[k]:g} s, expected {expected[k]:g} s "
                         f"(rows at the cell's sample_time {dt:g} s from t = 0)")
     program = program_of_joints(cell, joints)
-    return Verification(cell, program, verify_program(cell, program), problems)
+    return Verification(cell, program, program_violations(cell, program), problems)

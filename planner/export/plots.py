@@ -21,6 +21,7 @@ from coordmotion.limits.clearance import ClearanceFinding, clearance_findings, p
 from coordmotion.limits.models import SOURCE_CELL, SOURCE_NOMINAL
 from coordmotion.planner.cell import wrap_words
 from coordmotion.planner.frames import base2task
+from coordmotion.planner.report.reasons import plan_reasons
 
 #: Points drawn per line at most: far more than the ~1000 px of a subplot's width, and keeps both
 #: figures of a 60 s, 1 ms program well under a second to draw.
@@ -130,8 +131,9 @@ def _durations_text(plan) -> str:
 def _nogo_note(plan) -> str | None:
     if plan.program is not None:
         return None
-    reason = plan.reasons[0] if plan.reasons else "no limit-respecting program was found"
-    more = f" (+{len(plan.reasons) - 1} more reasons in report.json)" if len(plan.reasons) > 1 else ""
+    reasons = plan_reasons(plan)
+    reason = reasons[0] if reasons else "no limit-respecting program was found"
+    more = f" (+{len(reasons) - 1} more reasons in report.json)" if len(reasons) > 1 else ""
     return f"NO-GO: no final program, raw trajectory only. {reason}{more}"
 
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from coordmotion.limits.tolerances import BRANCH_TIE_DEG
+from coordmotion.planner.types import BranchTurn
 
 #: Columns of a pair's joint rows that are angles about a vertical axis: A.jt1, A.jt4, B.jt1, B.jt4.
 TURN_COLUMNS = (0, 3, 4, 7)
@@ -52,19 +53,13 @@ def apply_turns(joints: np.ndarray, turns: np.ndarray) -> np.ndarray:
     return joints + 360.0 * turns
 
 
-def choose_branches(joints: np.ndarray, limits) -> tuple[np.ndarray, list[str]]:
+def choose_branches(joints: np.ndarray, limits) -> tuple[np.ndarray, list[BranchTurn]]:
     """Joint rows (N, 8) with JT1 and JT4 taken on their best branch (``limits``: a
-    :class:`~limits.checks.PairLimits`), and a note per column moved, for the report."""
+    :class:`~limits.checks.PairLimits`), and a :class:`BranchTurn` per column moved, for the report."""
     turns = pair_turns(joints, limits.position_min, limits.position_max)
-    notes = []
-    for col in TURN_COLUMNS:
-        k = int(turns[col])
-        if k:
-            lo, hi = limits.position_min[col], limits.position_max[col]
-            robot, joint = "AB"[col // 4], col % 4 + 1
-            notes.append(f"robot {robot} JT{joint} taken {360 * k:+d} deg (the same pose on "
-                         f"another branch), so it stays within {lo:g}..{hi:g} deg")
+    moved = [BranchTurn("AB"[col // 4], col % 4 + 1, 360 * int(turns[col]), float(limits.position_min[col]),
+                        float(limits.position_max[col])) for col in TURN_COLUMNS if int(turns[col])]
     out = joints.copy()
     for col in np.flatnonzero(turns):  # only the columns moved: the others keep their bits
         out[:, col] += 360.0 * turns[col]
-    return out, notes
+    return out, moved

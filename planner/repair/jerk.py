@@ -202,7 +202,7 @@ def _stops(path, grid, pace, vel, acc, jerk) -> np.ndarray:
     xcap, u_cap = _caps(bounds, vel, jerk, f, window)
     status, x, _ = topp(ss, bounds, acc, xcap, scale=f, ubound=u_cap, rest_rows=True)
     ends = np.array([0, grid.shape[0] - 1])
-    if status != "ok":  # the pieces' own timing reports it
+    if status != Status.OK:  # the pieces' own timing reports it
         return ends
     sd = np.sqrt(np.maximum(x, 0.0))
     peak_before = np.maximum.accumulate(sd)
@@ -278,7 +278,7 @@ def _line_piece(path, grid, pace, vel, acc, jerk, dt) -> Retimed:
 def _joined(pieces: list[Retimed], n_stops: int) -> Retimed:
     """One program from pieces that each run rest to rest, the next starting where one ends."""
     for piece in pieces:
-        if piece.status != "ok":
+        if piece.status != Status.OK:
             return piece
     if len(pieces) == 1:
         return pieces[0]
@@ -346,6 +346,13 @@ def _tightening(ss, x, ts, window, dt, bad, over) -> np.ndarray:
     return factor
 
 
+class _ToppBudget:
+    """The TOPP-RA runs left for one window search (each profile and each bound costs one)."""
+
+    def __init__(self, runs: int):
+        self.left = runs
+
+
 class _WindowSearch:
     """Branch and bound over smoothing windows: the untightened profile's T + W bounds a
     window's program from below (tightening only lowers caps, and the sampled duration is T + W
@@ -358,7 +365,7 @@ class _WindowSearch:
         self.best: Retimed | None = None
         self.best_window = math.nan
         self.failure: Retimed | None = None
-        self.budget = [_TOPP_BUDGET]
+        self.budget = _ToppBudget(_TOPP_BUDGET)
         self.tried: set[float] = set()
 
     def run(self, windows) -> Retimed | None:
@@ -367,16 +374,16 @@ class _WindowSearch:
         pp, path, ss, bounds, vel, acc, jerk, dt = self.args
         fresh = [w for w in windows if w >= MIN_WINDOW_SAMPLES * dt - 1e-15 and w not in self.tried]
         self.tried.update(fresh)
-        self.budget[0] -= len(fresh)
+        self.budget.left -= len(fresh)
         lows = sorted((_profile_time(ss, bounds, vel, acc, jerk, w) + w, w) for w in fresh)
         for low, w in lows:
             bound = self.best.duration_s if self.best is not None else math.inf
-            if low >= bound or self.budget[0] <= 0:
+            if low >= bound or self.budget.left <= 0:
                 break
             result = _timed_with_window(pp, path, ss, bounds, vel, acc, jerk, dt, w, self.budget, bound)
-            if result.status == "ok":
+            if result.status == Status.OK:
                 self.best, self.best_window = result, w
-            elif result.status == "infeasible":
+            elif result.status == Status.INFEASIBLE:
                 return result
             elif self.best is None:
                 self.failure = result
@@ -402,25 +409,25 @@ def _profile_time(ss, bounds, vel, acc, jerk, window) -> float:
     f = np.full(ss.shape[0] - 1, _LIMIT_MARGIN)
     xcap, u_cap = _caps(bounds, vel, jerk, f, window)
     status, x, _ = topp(ss, bounds, acc, xcap, scale=f, ubound=u_cap, rest_rows=True)
-    return float(rt.const_accel_times(ss, x)[-1]) if status == "ok" else math.inf
+    return float(rt.const_accel_times(ss, x)[-1]) if status == Status.OK else math.inf
 
 
 def _timed_with_window(pp, path, ss, bounds, vel, acc, jerk, dt, window, budget,
                        bound=math.inf) -> Retimed:
     """One jerk-limited profile for a given smoothing window (s), tightened where it fails;
-    ``budget`` ([n]) counts the TOPP-RA runs left for the whole search; given up ("failed") as
+    ``budget`` (a :class:`_ToppBudget`) counts the TOPP-RA runs left for the whole search; given up ("failed") as
     soon as its profile cannot be shorter than ``bound`` (s)."""
     local = np.ones(ss.shape[0] - 1)
     problem = ""
     for attempt in range(_TRIES):
-        if budget[0] <= 0:
+        if budget.left <= 0:
             return rt.failed(Status.FAILED, f"no verified jerk-limited profile within {_TOPP_BUDGET} "
                                         f"TOPP-RA runs ({problem or 'none tried'})")
-        budget[0] -= 1
+        budget.left -= 1
         f = local * _LIMIT_MARGIN
         xcap, u_cap = _caps(bounds, vel, jerk, f, window)
         status, x, msg = topp(ss, bounds, acc, xcap, scale=f, ubound=u_cap, rest_rows=True)
-        if status != "ok":
+        if status != Status.OK:
             return rt.failed(status, msg)
         ts = rt.const_accel_times(ss, x)
         if ts[-1] + window >= bound:

@@ -32,7 +32,7 @@ from coordmotion.limits.binding import program_binding
 from coordmotion.limits.checks import PairLimits
 from coordmotion.limits.tolerances import PACE_MAX
 from coordmotion.planner.cell import Cell
-from coordmotion.planner.types import Trajectory
+from coordmotion.planner.types import BindingEntry, Trajectory
 
 
 #: Rows per block of :func:`pace_use` (its temporaries a few hundred kB whatever the program).
@@ -120,7 +120,7 @@ def pace_use(tcp_paths_mm: list[np.ndarray], sample_time: float, path_s: np.ndar
 
 
 def binding_of(cell: Cell, program: Trajectory, path_s: np.ndarray, grid_s: np.ndarray,
-               raw_speed_mm_s: np.ndarray) -> list[dict]:
+               raw_speed_mm_s: np.ndarray) -> tuple[BindingEntry, ...]:
     """What sets the cycle time of a written program (report final.binding), from its rows:
     joint velocity, acceleration, jerk by the checker's differences, the pace cap from FK of the
     rows, their path parameter path_s (M,) s and the path's raw speeds (N-1, 2) on grid_s (N,)."""
@@ -131,4 +131,4 @@ def binding_of(cell: Cell, program: Trajectory, path_s: np.ndarray, grid_s: np.n
         extra[(None, None, "pace")] = pace_use(tcp, cell.sample_time, path_s, grid_s, raw_speed_mm_s,
                                                [cell.robots[n].speed for n in "AB"])
     # in blocks of rows: the whole program's uses at once were ~400 B a row, the plan's peak
-    return program_binding(program.joints, limits, cell.sample_time, extra)
+    return tuple(BindingEntry(**e) for e in program_binding(program.joints, limits, cell.sample_time, extra))

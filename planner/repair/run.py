@@ -18,19 +18,21 @@ needs it, each listed in the report with its reason and its cost:
    one path parameter for both robots, so the pair keeps its relative geometry, under the pace
    cap of :mod:`planner.repair.pace` (no TCP faster than the larger of its programmed and its
    raw speed).
-5. Verification (:func:`planner.verify.verify_program`): the sampled program is re-checked at
+5. Verification (:func:`planner.verify.program_violations`): the sampled program is re-checked at
    its output period by the one checker, with the distance and the goals from FK of the written
    joints; where the check fails, the timing is redone with tighter limits, up to
    :data:`LIMIT_SCALES`. Only a program that passes is returned as the plan's program.
 
 The stages build their pieces (repairs, violations, the program); the :class:`Plan` is made
-once, at the end.
+once, at the end. Every repair and every no-go carries its cause as data (:mod:`planner.types`);
+the words are :mod:`planner.report`'s, which this stage does not import.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Sequence
 
 import numpy as np
 
@@ -42,9 +44,10 @@ from coordmotion.planner.pair import joints_of_path, program_of_joints
 from coordmotion.planner.repair.branches import choose_branches
 from coordmotion.planner.repair.pace import binding_of, pace_cap, raw_interval_speeds, raw_speeds
 from coordmotion.planner.repair.rigid import densify, rigid_length, task_path
-from coordmotion.planner.report.reasons import clearance_pairs_text, reasons_for, violation_words
-from coordmotion.planner.types import Plan, Progress, RawRun, Repair, RepairKind, RepairMethod, Status, TimingCost
-from coordmotion.planner.verify import merge, verify_program
+from coordmotion.planner.types import (DistanceDrift, PathReplan, Plan, Progress, RawRun,
+                                       RawTimingBreaks, Repair, RepairFailed, RepairKind, RepairMethod, Status,
+                                       StillTooClose, TimingCost, TimingFailure)
+from coordmotion.planner.verify import merge, program_violations
 
 #: Limit scales tried in turn when the sampled program still breaks a limit after timing.
 LIMIT_SCALES = (1.0, 0.99, 0.97, 0.94, 0.9, 0.8, 0.65, 0.5)
@@ -71,20 +74,15 @@ def repair_plan(cell: Cell, raw: RawRun, warnings: list[str], progress: Progress
     drift = float(np.abs(traj.distance_change).max())
     if drift > cell.distance_tolerance:
         a, b = rigid_length(a, b, l0)
-        repairs.append(Repair(
-            RepairKind.REPLAN, method=RepairMethod.RIGID_LENGTH,
-            reason=f"the corrector lets the TCP-TCP distance change by {drift:.3f} mm, over the "
-                   f"{cell.distance_tolerance:g} mm tolerance; both TCPs moved onto the "
-                   f"{l0:.3f} mm sphere about each other (at most {drift / 2:.3f} mm each)",
-            max_shift_mm=round(drift / 2.0, 9),
-        ))
+        repairs.append(Repair(RepairKind.REPLAN, DistanceDrift(drift, cell.distance_tolerance, l0),
+                              method=RepairMethod.RIGID_LENGTH, max_shift_mm=round(drift / 2.0, 9)))
     reach_ok = not any(v.kind in ("unreachable", "singular") for v in raw.violations)
     if grid is raw_grid and not repairs and reach_ok:  # the raw path itself: IK already done
         joints, status = traj.joints, np.zeros((traj.joints.shape[0], 2), dtype=np.int8)
     else:
         joints, status = joints_of_path(cell, a, b, gamma)
-    joints, notes = choose_branches(joints, limits)
-    repairs += [Repair(RepairKind.REPLAN, method=RepairMethod.BRANCH, reason=note) for note in notes]
+    joints, turns = choose_branches(joints, limits)
+    repairs += [Repair(RepairKind.REPLAN, turn, method=RepairMethod.BRANCH) for turn in turns]
     crowded = [v for v in raw.violations if v.kind == "clearance"]
     out_of_range = _position_problems(joints, status, limits)
     # the raw speeds at each s, the pace cap's reference (pace.py): a path made dense or
@@ -123,13 +121,11 @@ def _joints_in_range(cell, path, limits: PairLimits) -> np.ndarray | None:
 
 def _still_too_close(cell: Cell, plan: Plan) -> Plan:
     """A clearance re-plan whose timed, verified program still comes too close (between the
-    path's samples) is a no-go whose first reason says so, in the re-plan's words."""
+    path's samples) is a no-go whose first cause says so."""
     close = [v for v in plan.final_violations if v.kind == "clearance"]
     if plan.go or not close:
         return plan
-    lead = (f"no path found that keeps {cell.clearance:g} mm between {clearance_pairs_text(close)}: the "
-            f"re-planned path, timed and verified at every row of the program, still comes too close")
-    return dataclasses.replace(plan, reasons=(lead, *plan.reasons))
+    return dataclasses.replace(plan, causes=(StillTooClose(cell.clearance, tuple(close)), *plan.causes))
 
 
 def _replan_ranges(cell, a, b, gamma, repairs: list[Repair], progress):
@@ -139,9 +135,8 @@ def _replan_ranges(cell, a, b, gamma, repairs: list[Repair], progress):
     if progress is not None:
         progress(f"{cell.name}: re-planning the path to keep every joint inside its range")
     result = replan_ranges(cell, a, b, gamma)
-    repairs.append(Repair(RepairKind.REPLAN, method=RepairMethod.JOINT_RANGE, status=result.status,
-                          reason="a joint leaves its range (or a pose is out of reach): "
-                                 + result.message))
+    repairs.append(Repair(RepairKind.REPLAN, PathReplan(result.message), method=RepairMethod.JOINT_RANGE,
+                          status=result.status))
     if result.status != Status.OK:
         return None
     return result.a_in_za, result.b_in_za, result.gamma
@@ -155,26 +150,22 @@ def _replan_clearance(cell, path, crowded: list[Violation], repairs: list[Repair
     if progress is not None:
         progress(f"{cell.name}: re-planning the path to keep the clearance")
     result = replan_clearance(cell, *path)
-    what = clearance_pairs_text(crowded)
-    if result.status == Status.OK:
-        reason = f"the path comes closer than the clearance ({what}); re-planned around: {result.message}"
-    else:
-        reason = (f"no path found that keeps {cell.clearance:g} mm between {what}: "
-                  f"{result.message}")
-    repairs.append(Repair(RepairKind.REPLAN, method=RepairMethod.CLEARANCE, status=result.status, reason=reason))
+    repairs.append(Repair(RepairKind.REPLAN, PathReplan(result.message, tuple(crowded), cell.clearance),
+                          method=RepairMethod.CLEARANCE, status=result.status))
     if result.status != Status.OK:
         return None
     return result.a_in_za, result.b_in_za, result.gamma
 
 
 def _no_go(cell: Cell, raw: RawRun, warnings, repairs: list[Repair]) -> Plan:
-    """No program: the path itself is infeasible (or never ends); the reasons come from the
-    raw checks, what no timing can fix where there is such."""
+    """No program: the path itself is infeasible (or never ends); the final violations are the
+    raw checks', what no timing can fix where there is such, a clearance re-plan that found no
+    path the first cause."""
     geometric = [v for v in raw.violations if v.kind not in TIMING_KINDS]
     final = list(raw.violations) if not raw.reached else (geometric or list(raw.violations))
-    reasons = reasons_for(cell, raw, final, raw.trajectory)
-    failed = [r for r in repairs if r.method == RepairMethod.CLEARANCE and r.status != Status.OK]
-    return Plan(cell, raw, None, final, repairs, warnings, [r.reason for r in failed[-1:]] + reasons)
+    failed = [RepairFailed(r) for r in repairs if r.method == RepairMethod.CLEARANCE and r.status != Status.OK]
+    return Plan(cell, raw, None, final, repairs, warnings, (*failed[-1:], *raw.causes),
+                checked=raw.trajectory)
 
 
 def _timed(cell: Cell, raw: RawRun, warnings, repairs: list[Repair], joints: np.ndarray, grid: np.ndarray,
@@ -189,16 +180,16 @@ def _timed(cell: Cell, raw: RawRun, warnings, repairs: list[Repair], joints: np.
     pace = pace_cap(path_speeds, [cell.robots[n].speed for n in "AB"], speeds)
     if np.all(joints == joints[0]):  # nothing moves (start = goal): the one row is the program
         program = program_of_joints(cell, joints[:1])
-        final = verify_program(cell, program)
-        return Plan(cell, raw, program if not final else None, final, repairs, warnings,
-                    reasons_for(cell, raw, final))
+        final = program_violations(cell, program)
+        return Plan(cell, raw, program if not final else None, final, repairs, warnings, raw.causes)
     has_jerk = limits.has_jerk
     kind = RepairKind.JERK if has_jerk else RepairKind.RETIME
     raw_duration = raw.trajectory.duration_s
     # one interpolant for every re-timing of the path (the jerk timing has its own)
     shared = retime_mod.path_interpolant(joints, grid)
     last: list[Violation] = []
-    failure = ""
+    solver_message = None
+    untimeable: list[Violation] = []
     for scale in LIMIT_SCALES:
         if has_jerk:
             from coordmotion.planner.repair.jerk import jerk_limited
@@ -209,16 +200,14 @@ def _timed(cell: Cell, raw: RawRun, warnings, repairs: list[Repair], joints: np.
             timed = retime_mod.retime(joints, grid, limits.velocity, limits.acceleration, dt,
                                       limit_scale=scale, pace=pace, path=shared)
         if timed.status != Status.OK:
-            failure = timed.message
+            solver_message = timed.message
             if timed.status == Status.INFEASIBLE:  # no timing of this path exists: tighter limits won't help
                 break
             continue
         program = program_of_joints(cell, timed.joints_deg)
-        last = verify_program(cell, program)
-        geometric = [v for v in last if v.kind not in TIMING_KINDS]
-        if geometric:  # the path itself is off (distance, goal, range): no timing will fix it
-            failure = "the timed path breaks what timing cannot fix: " + "; ".join(
-                violation_words(v) for v in geometric)
+        last = program_violations(cell, program)
+        untimeable = [v for v in last if v.kind not in TIMING_KINDS]
+        if untimeable:  # the path itself is off (distance, goal, range): no timing will fix it
             break
         if progress is not None and last:
             progress(f"{cell.name}: the sampled program breaks {len(last)} limit(s) at scale {scale:g}; tightening")
@@ -228,23 +217,18 @@ def _timed(cell: Cell, raw: RawRun, warnings, repairs: list[Repair], joints: np.
                 duration_before_s=round(raw_duration, 9),
                 duration_after_s=round(program.duration_s, 9),
                 optimal_duration_s=round(optimal, 9) if math.isfinite(optimal) else None,
-                optimal_under="joint velocity and acceleration limits and the pace cap (no jerk)",
                 ratio_to_optimal=(round(program.duration_s / optimal, 6)
                                   if math.isfinite(optimal) and optimal > 0 else None),
                 limit_scale=scale)
-            method = ("TOPP-RA with a jerk budget, then time-window smoothing" if has_jerk
-                      else "TOPP-RA (exact stage LPs), constant path acceleration per interval")
-            repairs.append(Repair(kind, method=method, reason=_timing_reason(raw.violations), cost=cost))
-            return Plan(cell, raw, program, [], repairs, warnings, [],
-                        binding_of(cell, program, timed.path_s, grid, speeds))
-    what = "jerk-limited timing" if has_jerk else "time re-parameterisation"
-    repairs.append(Repair(kind, status=Status.FAILED,
-                          reason=failure or f"the sampled program still breaks {len(last)} limit(s)"))
+            method = RepairMethod.TOPP_RA_JERK if has_jerk else RepairMethod.TOPP_RA
+            repairs.append(Repair(kind, _timing_breaks(raw.violations), method=method, cost=cost))
+            return Plan(cell, raw, program, [], repairs, warnings,
+                        binding=binding_of(cell, program, timed.path_s, grid, speeds))
+    failure = TimingFailure(kind, dt, solver_message, tuple(untimeable), len(last), LIMIT_SCALES[-1])
+    repairs.append(Repair(kind, failure, status=Status.FAILED))
     final = last or merge(raw.violations)
-    reasons = [f"no {what} of the path was found that meets every limit at the "
-               f"{dt:g} s period ({failure or 'tightened down to ' + str(LIMIT_SCALES[-1])}); "
-               f"the raw motion breaks these:"] + reasons_for(cell, raw, final, program if last else raw.trajectory)
-    return Plan(cell, raw, None, final, repairs, warnings, reasons)
+    return Plan(cell, raw, None, final, repairs, warnings, (failure,),
+                checked=program if last else raw.trajectory)
 
 
 def _own_path_optimum(cell: Cell, program, path_s: np.ndarray, grid: np.ndarray, speeds: np.ndarray,
@@ -258,11 +242,6 @@ def _own_path_optimum(cell: Cell, program, path_s: np.ndarray, grid: np.ndarray,
                              limits.velocity, limits.acceleration)
 
 
-def _timing_reason(raw_violations: list[Violation]) -> str:
-    timing = [v for v in raw_violations if v.kind in TIMING_KINDS]
-    if not timing:
-        return "the raw program starts and ends with a step in speed; the timing brings it from rest to rest"
-    worst = max(timing, key=lambda v: v.peak / v.limit)
-    return (f"the raw program breaks {len(timing)} velocity/acceleration/jerk limit(s), worst robot "
-            f"{worst.robot} JT{worst.joint} {worst.kind} at {100 * worst.peak / worst.limit:.0f}% of its limit; "
-            f"re-timed along the same path, no TCP faster than the larger of its programmed and its raw speed")
+def _timing_breaks(raw_violations: Sequence[Violation]) -> RawTimingBreaks:
+    """Why the timing ran: the raw run's velocity, acceleration and jerk violations."""
+    return RawTimingBreaks(tuple(v for v in raw_violations if v.kind in TIMING_KINDS))

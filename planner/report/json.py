@@ -1,8 +1,9 @@
 """report.json: a Plan as the contract's JSON object (docs/cell-format.md, "report.json").
 
-:func:`to_dict` builds the object; repairs (frozen :class:`~planner.types.Repair` values) become
-the contract's dicts here and only here. No output carries NaN: :func:`json_ready` makes every
-non-finite float null.
+:func:`to_dict` builds the object; repairs, binding entries and violations (frozen values of
+:mod:`planner.types` and :mod:`limits.checks`) become the contract's dicts here and only here,
+their reasons from :mod:`planner.report.reasons`; :func:`verification_dict` is ``verify --json``'s
+object. No output carries NaN: :func:`json_ready` makes every non-finite float null.
 """
 
 from __future__ import annotations
@@ -15,7 +16,10 @@ import numpy as np
 
 from coordmotion.limits.checks import peak_rates
 from coordmotion.planner.cell import shown_path, shown_text
-from coordmotion.planner.types import Plan, Repair
+from coordmotion.planner.report.reasons import plan_reasons, repair_reason, verification_reasons
+from coordmotion.planner.schemas import VERIFY_SCHEMA_ID
+from coordmotion.planner.types import BindingEntry, Plan, Repair, RepairMethod
+from coordmotion.planner.verify import Verification
 
 #: The version of the report objects (docs/cell-format.md 1.1.4); planner/schemas/report.schema.json
 SCHEMA_ID = "coordmotion.report/1.1"
@@ -44,22 +48,34 @@ def peaks(joints: np.ndarray, sample_time: float) -> dict:
     return out
 
 
+#: report.json repairs[].method of the timings: what each is (the path repairs' are their names).
+METHOD_TEXT = {RepairMethod.TOPP_RA: "TOPP-RA (exact stage LPs), constant path acceleration per interval",
+               RepairMethod.TOPP_RA_JERK: "TOPP-RA with a jerk budget, then time-window smoothing"}
+#: report.json repairs[].optimal_under: the limits the optimal_duration_s reference is under.
+OPTIMAL_UNDER = "joint velocity and acceleration limits and the pace cap (no jerk)"
+
+
 def repair_dict(r: Repair) -> dict:
     """One repairs[] entry: kind, method, status, reason, then what the repair kind carries."""
-    out: dict = {"kind": r.kind}
+    out: dict = {"kind": str(r.kind)}
     if r.method is not None:
-        out["method"] = r.method
+        out["method"] = METHOD_TEXT.get(r.method, str(r.method))
     if r.status is not None:
-        out["status"] = r.status
-    out["reason"] = r.reason
+        out["status"] = str(r.status)
+    out["reason"] = repair_reason(r)
     if r.max_shift_mm is not None:
         out["max_shift_mm"] = r.max_shift_mm
     if r.cost is not None:
         c = r.cost
         out.update(duration_before_s=c.duration_before_s, duration_after_s=c.duration_after_s,
-                   optimal_duration_s=c.optimal_duration_s, optimal_under=c.optimal_under,
+                   optimal_duration_s=c.optimal_duration_s, optimal_under=OPTIMAL_UNDER,
                    ratio_to_optimal=c.ratio_to_optimal, limit_scale=c.limit_scale)
     return out
+
+
+def binding_dict(e: BindingEntry) -> dict:
+    """One final.binding entry: robot, joint, kind, share."""
+    return {"robot": e.robot, "joint": e.joint, "kind": e.kind, "share": e.share}
 
 
 def to_dict(plan: Plan) -> dict:
@@ -72,7 +88,7 @@ def to_dict(plan: Plan) -> dict:
         final["max_distance_error_mm"] = float(np.abs(program.distance_change).max())
         final["peak"] = peaks(program.joints, cell.sample_time)
         final["range_used"] = _ranges(program.joints)
-        final["binding"] = list(plan.binding)
+        final["binding"] = [binding_dict(e) for e in plan.binding]
     else:
         final["max_distance_error_mm"] = None
         final["peak"] = None
@@ -94,7 +110,7 @@ def to_dict(plan: Plan) -> dict:
         "final": final,
         "limits": {n: cell.robots[n].limits.as_dict() for n in "AB"},
         "warnings": report_warnings(plan),
-        "reasons": list(plan.reasons),
+        "reasons": plan_reasons(plan),
         "columns": [{"name": n, "unit": u, "description": d} for n, u, d in CSV_COLUMN_UNITS],
     })
 
@@ -117,6 +133,19 @@ def report_warnings(plan) -> list[str]:
                    f"{jerk[j]:.3g} deg/s^3 (JT{j + 1}; JT1..JT4: {listed} deg/s^3); set "
                    f"robots.{name}.limits.jerk to the arm's values to have it checked")
     return out
+
+
+def verification_dict(result: Verification) -> dict:
+    """``verify --json``'s object (planner/schemas/verify.schema.json)."""
+    return json_ready({
+        "schema": VERIFY_SCHEMA_ID,
+        "cell": result.cell.name,
+        "verdict": "go" if result.go else "no-go",
+        "duration_s": result.program.duration_s,
+        "violations": [v.as_dict() for v in result.violations],
+        "peak": peaks(result.program.joints, result.cell.sample_time),
+        "reasons": verification_reasons(result),
+    })
 
 
 def error_dict(path, message: str) -> dict:

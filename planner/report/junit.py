@@ -15,7 +15,9 @@ from xml.sax.saxutils import escape, quoteattr
 
 from coordmotion.planner.cell import shown_path, shown_text
 from coordmotion.planner.report.json import SCHEMA_ID, error_dict, to_dict
+from coordmotion.planner.report.reasons import plan_reasons
 from coordmotion.planner.report.text import to_text
+from coordmotion.planner.types import Plan
 from coordmotion.planner.version import VERSION
 
 
@@ -26,7 +28,7 @@ class CheckedCell:
 
     path: str
     seconds: float
-    plan: object | None = None  # planner.pipeline.Plan
+    plan: Plan | None = None
     error: str | None = None
     error_type: str = "input error"  # or "worker died" (check --workers: no verdict, not the cell's fault)
 
@@ -102,7 +104,7 @@ def to_junit(cases: list[CheckedCell]) -> str:
             message = _xml_chars(c.error or "input error")
             out.append(f'      <error type={quoteattr(c.error_type)} message={quoteattr(message)}>{escape(message)}</error>')
         elif not c.plan.go:
-            message = _xml_chars("; ".join(c.plan.reasons) or "no-go")
+            message = _xml_chars("; ".join(plan_reasons(c.plan)) or "no-go")
             out.append(f'      <failure type="no-go" message={quoteattr(message)}>'
                        f'{escape(_xml_chars(to_text(c.plan)))}</failure>')
         else:

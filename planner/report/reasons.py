@@ -1,17 +1,23 @@
-"""Why a plan is no-go, in words a cell engineer can act on: one line per violation, root cause first.
+"""Why a plan is no-go and why each repair was made, in words a cell engineer can act on.
 
 The reasons of report.json (docs/cell-format.md, "reasons"): :func:`reason_text` turns one
 :class:`~limits.checks.Violation` into a sentence naming the robot, the joint, the value and
-what to change; :func:`reasons_for` ranks them (what no timing can fix first).
+what to change; :func:`plan_reasons` gives a plan's causes (:mod:`planner.types`), then its
+violations ranked (what no timing can fix first); :func:`repair_reason` a repair's cause, the
+``reason`` of report.json's repairs[]. The stages hand over data; this module alone words it.
 """
 
 from __future__ import annotations
 
 from coordmotion.limits.checks import Violation
+from coordmotion.limits.clearance import body_name
 from coordmotion.limits.tolerances import GOAL_GAMMA_WARNING_DEG, GOAL_REACHED_MM
 from coordmotion.planner.cell import Cell
 from coordmotion.planner.generator import corrector_off, corrector_radius, goal_mismatch_mm
-from coordmotion.planner.types import RawRun, Trajectory
+from coordmotion.planner.types import (BranchTurn, Cause, CorrectorDiverged, DistanceDrift, PathReplan, Plan,
+                                       RawTimingBreaks, Repair, RepairFailed, RepairKind, RepairMethod, Status,
+                                       StillTooClose, TimingFailure, Trajectory)
+from coordmotion.planner.verify import Verification
 
 #: The unit of each violation kind's peak and limit.
 UNIT = {"position": "deg", "velocity": "deg/s", "acceleration": "deg/s^2", "jerk": "deg/s^3",
@@ -55,15 +61,6 @@ def _far_over_text(cell: Cell, v: Violation, violations) -> str:
 #: The order reasons are given in: what no timing can fix first, then in time order.
 REASON_PRIORITY = ("goal", "unreachable", "singular", "position", "distance", "clearance", "velocity",
                    "acceleration", "jerk")
-
-
-def body_name(robot: str | None) -> str:
-    """A clearance pair's body in words: "robot A", "the part", "obstacle 'pallet'"."""
-    if robot is None:
-        return "the part"
-    if robot.startswith("obstacle:"):
-        return f"obstacle '{robot.split(':', 1)[1]}'"
-    return f"robot {robot}"
 
 
 def clearance_text(cell: Cell, v: Violation, program: Trajectory | None = None) -> str:
@@ -152,18 +149,97 @@ def reason_text(cell: Cell, v: Violation, violations=(), program: Trajectory | N
     return f"robot {v.robot} {v.kind} at t = {v.t_first:.3f} s"
 
 
-def reasons_for(cell: Cell, raw: RawRun, final_violations, program: Trajectory | None = None) -> list[str]:
-    """Why no-go (empty for go), the root cause first: a diverged corrector, then the final
-    violations by :data:`REASON_PRIORITY` and time; ``program``, the one they were found in
-    (if given), places clearance findings by its TCPs."""
-    ranked = sorted(final_violations, key=lambda v: (REASON_PRIORITY.index(v.kind), v.t_first))
-    if raw.diverged_at is None:
-        return [reason_text(cell, v, ranked, program) for v in ranked]
-    first = (f"the distance corrector diverged: the TCP-TCP distance changed by as much as the object "
-             f"is long at t = {raw.diverged_at:.3f} s and the run was stopped; at sample_time = "
-             f"{cell.sample_time:g} s the PI corrector is unstable (spectral radius "
-             f"{corrector_radius(cell):.3f}): lower the gains or the sample time")
-    return [first] + [reason_text(cell, v, ranked, program) for v in ranked if v.kind != "goal"]
+def ranked(violations) -> list[Violation]:
+    """Violations in the order reasons are given (:data:`REASON_PRIORITY`, then time)."""
+    return sorted(violations, key=lambda v: (REASON_PRIORITY.index(v.kind), v.t_first))
+
+
+def plan_reasons(plan: Plan) -> list[str]:
+    """Why no-go (empty for go), the root cause first: the plan's causes, then its final
+    violations by :data:`REASON_PRIORITY` and time, placed (clearance findings) by the TCPs of
+    the trajectory they were found in; after a diverged corrector, no goal reason (the run was
+    stopped, the goal could not be reached)."""
+    cell = plan.cell
+    order = ranked(plan.final_violations)
+    diverged = any(isinstance(c, CorrectorDiverged) for c in plan.causes)
+    return [cause_text(cell, c) for c in plan.causes] + [
+        reason_text(cell, v, order, plan.checked) for v in order if not (diverged and v.kind == "goal")]
+
+
+def cause_text(cell: Cell, c: Cause) -> str:
+    """One cause of a no-go (:data:`planner.types.Cause`) in words."""
+    if isinstance(c, CorrectorDiverged):
+        return (f"the distance corrector diverged: the TCP-TCP distance changed by as much as the object "
+                f"is long at t = {c.t_s:.3f} s and the run was stopped; at sample_time = "
+                f"{cell.sample_time:g} s the PI corrector is unstable (spectral radius "
+                f"{corrector_radius(cell):.3f}): lower the gains or the sample time")
+    if isinstance(c, RepairFailed):
+        return repair_reason(c.repair)
+    if isinstance(c, StillTooClose):
+        return (f"no path found that keeps {c.clearance_mm:g} mm between {clearance_pairs_text(c.violations)}: "
+                f"the re-planned path, timed and verified at every row of the program, still comes too close")
+    if isinstance(c, TimingFailure):
+        what = "jerk-limited timing" if c.kind == RepairKind.JERK else "time re-parameterisation"
+        return (f"no {what} of the path was found that meets every limit at the {c.period_s:g} s period "
+                f"({_timing_failure_text(c) or 'tightened down to ' + str(c.limit_scale_floor)}); "
+                f"the raw motion breaks these:")
+    raise TypeError(f"not a cause: {c!r}")
+
+
+def _timing_failure_text(f: TimingFailure) -> str:
+    """What stopped a timing: what the timed path breaks that no timing fixes, or the timing's own
+    account of its last failure ("" when neither)."""
+    if f.untimeable:
+        return "the timed path breaks what timing cannot fix: " + "; ".join(violation_words(v) for v in f.untimeable)
+    return f.solver_message or ""
+
+
+def repair_reason(r: Repair) -> str:
+    """Why a repair was made (or what stopped it): report.json ``repairs[].reason``."""
+    c = r.cause
+    if isinstance(c, DistanceDrift):
+        return (f"the corrector lets the TCP-TCP distance change by {c.drift_mm:.3f} mm, over the "
+                f"{c.tolerance_mm:g} mm tolerance; both TCPs moved onto the {c.distance_mm:.3f} mm sphere "
+                f"about each other (at most {c.drift_mm / 2:.3f} mm each)")
+    if isinstance(c, BranchTurn):
+        return (f"robot {c.robot} JT{c.joint} taken {c.turn_deg:+d} deg (the same pose on another branch), "
+                f"so it stays within {c.position_min:g}..{c.position_max:g} deg")
+    if isinstance(c, PathReplan) and r.method == RepairMethod.CLEARANCE:
+        what = clearance_pairs_text(c.crowded)
+        if r.status == Status.OK:
+            return f"the path comes closer than the clearance ({what}); re-planned around: {c.solver_message}"
+        return f"no path found that keeps {c.clearance_mm:g} mm between {what}: {c.solver_message}"
+    if isinstance(c, PathReplan):
+        return "a joint leaves its range (or a pose is out of reach): " + c.solver_message
+    if isinstance(c, RawTimingBreaks):
+        if not c.violations:
+            return "the raw program starts and ends with a step in speed; the timing brings it from rest to rest"
+        worst = max(c.violations, key=lambda v: v.peak / v.limit)
+        return (f"the raw program breaks {len(c.violations)} velocity/acceleration/jerk limit(s), worst robot "
+                f"{worst.robot} JT{worst.joint} {worst.kind} at {100 * worst.peak / worst.limit:.0f}% of its "
+                f"limit; re-timed along the same path, no TCP faster than the larger of its programmed and "
+                f"its raw speed")
+    if isinstance(c, TimingFailure):
+        return _timing_failure_text(c) or f"the sampled program still breaks {c.still_breaking} limit(s)"
+    raise TypeError(f"not a repair cause: {c!r}")
+
+
+def verification_reasons(result: Verification) -> list[str]:
+    """A verified program's reasons: what its file lacks, then each violation in words; a goal
+    missed at the last row names that row: a file that stops short is far more often a cut-off
+    CSV than an arm that cannot follow its path."""
+    out = list(result.problems)
+    program = result.program
+    for v in result.violations:
+        if v.kind != "goal" or v.at_start:
+            out.append(reason_text(result.cell, v, result.violations, program))
+            continue
+        rows = program.joints.shape[0]
+        out.append(f"robot {v.robot}'s program ends {v.peak:.3f} mm from its goal at its last row, row "
+                   f"{rows + 1} (t = {program.duration_s:.3f} s; row 1 is the header): if the CSV "
+                   "was cut short, write it again in full; else the arm cannot follow the programmed "
+                   "TCP path to the end (see the other reasons)")
+    return out
 
 
 def warnings_for(cell: Cell, traj: Trajectory) -> list[str]:

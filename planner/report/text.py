@@ -1,7 +1,8 @@
 """The report for people: verdict first, then the reasons, the joint table, the repairs, the limits.
 
 What ``cli.py check`` prints (docs/cell-format.md, "Text report"); the same facts as
-report.json (:mod:`planner.report.json`), in words.
+report.json (:mod:`planner.report.json`), in words; and what ``cli.py verify`` prints
+(:func:`verification_text`).
 """
 
 from __future__ import annotations
@@ -12,8 +13,9 @@ from coordmotion.limits.checks import Violation
 from coordmotion.limits.models import LIMIT_KEYS
 from coordmotion.planner.cell import Cell
 from coordmotion.planner.report.json import peaks, report_warnings
-from coordmotion.planner.report.reasons import UNIT, body_name
-from coordmotion.planner.types import Plan
+from coordmotion.planner.report.reasons import UNIT, body_name, plan_reasons, repair_reason, verification_reasons
+from coordmotion.planner.types import BindingEntry, Plan
+from coordmotion.planner.verify import Verification
 
 _LIMIT_UNIT = {"position_min": "deg", "position_max": "deg", "velocity": "deg/s",
                "acceleration": "deg/s^2", "jerk": "deg/s^3"}
@@ -32,7 +34,7 @@ def to_text(plan: Plan) -> str:
         lines.append(f"{verdict}  {cell.name}  ({cell.path}): no program; raw {raw.duration_s:.3f} s")
     if plan.program is not None and plan.binding:
         lines.append(f"  {binding_text(plan.binding)}")
-    for reason in plan.reasons:
+    for reason in plan_reasons(plan):
         lines.append(f"  reason: {reason}")
     for warning in report_warnings(plan):
         lines.append(f"  warning: {warning}")
@@ -66,7 +68,7 @@ def to_text(plan: Plan) -> str:
         lines += [f"    {_violation_line(v)}" for v in plan.raw.violations]
     for rep in plan.repairs:
         method = f" ({rep.method})" if rep.method is not None and rep.kind == "replan" else ""
-        lines.append(f"  repair: {rep.kind}{method}: {rep.reason}" + (
+        lines.append(f"  repair: {rep.kind}{method}: {repair_reason(rep)}" + (
             f" (duration {rep.cost.duration_before_s:.3f} s -> {rep.cost.duration_after_s:.3f} s)"
             if rep.cost is not None else ""))
     if plan.final_violations and plan.program is not None:
@@ -92,19 +94,28 @@ def to_text(plan: Plan) -> str:
 BINDING_SHOWN = 3
 
 
-def binding_text(entries: list[dict]) -> str:
+def binding_text(entries: tuple[BindingEntry, ...]) -> str:
     """The top entries of final.binding in words: 'cycle time set by B JT2 acceleration 41%, ...'."""
     words = []
-    shown = [e for e in entries if round(100 * e["share"]) >= 1] or entries[:1]  # no "0%" entries
+    shown = [e for e in entries if round(100 * e.share) >= 1] or list(entries[:1])  # no "0%" entries
     for e in shown[:BINDING_SHOWN]:
-        if e["kind"] == "pace":
+        if e.kind == "pace":
             what = "programmed speed (pace cap)"
-        elif e["kind"] == "none":
+        elif e.kind == "none":
             what = "no limit within 95% (time left on the table)"
         else:
-            what = f"{e['robot']} JT{e['joint']} {e['kind']}"
-        words.append(f"{what} {100 * e['share']:.0f}%")
+            what = f"{e.robot} JT{e.joint} {e.kind}"
+        words.append(f"{what} {100 * e.share:.0f}%")
     return "cycle time set by " + ", ".join(words)
+
+
+def verification_text(result: Verification) -> str:
+    """``verify``'s report: the verdict and the program's length, then the reasons."""
+    head = "GO" if result.go else "NO-GO"
+    lines = [f"{head}  {result.cell.name}: program of {result.program.duration_s:.3f} s "
+             f"({result.program.joints.shape[0]} rows at {result.cell.sample_time:g} s)"]
+    lines += [f"  reason: {r}" for r in verification_reasons(result)]
+    return "\n".join(lines)
 
 
 def _workspace_text(cell: Cell, shown, v: Violation) -> str:

@@ -14,6 +14,7 @@ from coordmotion.planner.cell import load_cell
 from coordmotion.planner.export import extra_files
 from coordmotion.planner.pair import tcp_of_joints
 from coordmotion.planner.raw import generate_raw
+from coordmotion.limits.checks import Violation
 from coordmotion.planner.types import Plan, RawRun, Trajectory
 from tests.helpers import ROOT
 
@@ -64,8 +65,7 @@ def test_go_and_no_go_figures_are_pngs_and_repeatable(cell):
     limited = with_cell_limit(cell)
     raw, prog = raw_and_program(limited)
     go = Plan(limited, RawRun(raw, [], True), prog, [])
-    nogo = Plan(limited, RawRun(raw, [], True), None, [],
-                reasons=["robot A JT2 needs 21.1 deg (first outside its range at t = 1.8 s)"])
+    nogo = Plan(limited, RawRun(raw, [], True), None, [Violation("A", 2, "position", 1.8, 21.1, 20.0)])
     first = plots.figures(go)
     assert sorted(first) == ["clearance.png", "joints.png", "xy.png"]
     for data in first.values():

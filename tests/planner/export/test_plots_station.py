@@ -88,7 +88,7 @@ def test_plotted_least_distances_are_the_checks(station_plan):
 
 
 def test_a_no_go_plan_plots_the_raw_trajectory(station_plan):
-    nogo = Plan(station_plan.cell, station_plan.raw, None, [], reasons=["the part and obstacle 'pallet' ..."])
+    nogo = Plan(station_plan.cell, station_plan.raw, None, station_plan.raw.violations)
     series = plots.clearance_series(nogo)
     assert series.which == "raw trajectory" and len(series.t) == len(station_plan.raw.trajectory.joints)
 

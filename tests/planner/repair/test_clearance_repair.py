@@ -378,16 +378,17 @@ def test_a_re_planned_program_still_too_close_is_a_no_go_in_the_re_plans_words(t
     from coordmotion.limits.checks import Violation
     from coordmotion.planner.cell import load_cell
     from coordmotion.planner.pipeline import plan
+    from coordmotion.planner.report import plan_reasons, repair_reason
 
-    real = run_mod.verify_program
-    monkeypatch.setattr(run_mod, "verify_program", lambda cell, program: real(cell, program) + [
+    real = run_mod.program_violations
+    monkeypatch.setattr(run_mod, "program_violations", lambda cell, program: real(cell, program) + [
         Violation(None, None, "clearance", 10.0, 49.0, 50.0, against="obstacle:crate")])
     path = tmp_path / "crate.toml"
     path.write_text(_cells()["crate"], encoding="utf-8")
     result = plan(load_cell(path))
     assert not result.go and result.program is None
-    assert result.reasons[0].startswith("no path found that keeps 50 mm between the part and obstacle 'crate'")
+    assert plan_reasons(result)[0].startswith("no path found that keeps 50 mm between the part and obstacle 'crate'")
     assert [r.method for r in result.repairs][:1] == ["clearance"]
     timing = [r for r in result.repairs if r.kind == "retime"]
-    assert timing and "the part and obstacle 'crate' clearance" in timing[0].reason  # not "None clearance"
-    assert not any("None" in r.reason for r in result.repairs)
+    assert timing and "the part and obstacle 'crate' clearance" in repair_reason(timing[0])  # not "None clearance"
+    assert not any("None" in repair_reason(r) for r in result.repairs)

@@ -196,6 +196,7 @@ def test_a_micrometre_tolerance_is_kept_between_the_samples(planned):
 
 def test_binding_names_the_programmed_speed_of_the_brisk_cell(planned):
     from coordmotion.planner.report import binding_text
+    from coordmotion.planner.types import BindingEntry
 
     _, folder, report = planned["brisk-1ms"]
     entries = report["final"]["binding"]
@@ -208,19 +209,19 @@ def test_binding_names_the_programmed_speed_of_the_brisk_cell(planned):
     at_programmed = np.mean((speed_a >= 0.95 * 300.0) | (speed_b >= 0.95 * 500.0))
     assert at_programmed > 0.5
     assert entries[0]["share"] >= at_programmed - 0.05
-    assert binding_text(entries).startswith("cycle time set by programmed speed")
+    assert binding_text(tuple(BindingEntry(**e) for e in entries)).startswith("cycle time set by programmed speed")
 
 
 def test_binding_words_leave_out_entries_that_round_to_zero():
     from coordmotion.planner.report import binding_text
+    from coordmotion.planner.types import BindingEntry
 
-    entries = [{"robot": None, "joint": None, "kind": "pace", "share": 0.996},
-               {"robot": "B", "joint": 4, "kind": "acceleration", "share": 0.004}]
-    assert binding_text(entries) == "cycle time set by programmed speed (pace cap) 100%"
-    entries[1]["share"] = 0.02
-    assert binding_text(entries).endswith(", B JT4 acceleration 2%")
+    pace = BindingEntry(None, None, "pace", 0.996)
+    assert binding_text((pace, BindingEntry("B", 4, "acceleration", 0.004))) == \
+        "cycle time set by programmed speed (pace cap) 100%"
+    assert binding_text((pace, BindingEntry("B", 4, "acceleration", 0.02))).endswith(", B JT4 acceleration 2%")
     # a program with no sample within 95 % of any limit still says so
-    assert binding_text([{"robot": None, "joint": None, "kind": "none", "share": 1.0}]).endswith("100%")
+    assert binding_text((BindingEntry(None, None, "none", 1.0),)).endswith("100%")
 
 
 # --- seeded random cells: loose bounds no constant was tuned to ------------------------------

@@ -12,6 +12,7 @@ from coordmotion.limits.checks import PairLimits
 from coordmotion.limits.models import ZD130S
 from coordmotion.planner.repair.branches import choose_branches
 from coordmotion.planner.repair.rigid import rigid_length
+from coordmotion.planner.types import BranchTurn
 from tests.first_principles import optimum_of_raw, read_csv, recheck
 from tests.helpers import ROOT, without_extra_files
 
@@ -48,7 +49,7 @@ def test_branch_brings_jt4_back_into_range():
     out, notes = choose_branches(joints, limits)
     np.testing.assert_allclose(out[:, 7], np.linspace(10.0, 80.0, 5))
     np.testing.assert_allclose(out[:, 3], joints[:, 3])
-    assert len(notes) == 1 and "robot B JT4" in notes[0] and "-360" in notes[0]
+    assert notes == [BranchTurn("B", 4, -360, -360.0, 360.0)]
 
 
 def test_branch_leaves_a_column_that_no_turn_helps():
