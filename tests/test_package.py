@@ -228,14 +228,18 @@ def test_example_onto_a_file_as_the_folder_is_an_input_error(tmp_path):
 
 
 def test_the_public_api_is_visible_to_type_checkers():
-    """planner/__init__.py imports its names lazily; its TYPE_CHECKING block shows each one,
-    from its home, to a type checker (the package carries py.typed)."""
+    """planner/__init__.py imports its names on first use; its TYPE_CHECKING block shows each
+    one, from its home, to a type checker (the package carries py.typed)."""
+    import importlib
+
     from coordmotion import planner
 
     tree = ast.parse((ROOT / "planner" / "__init__.py").read_text(encoding="utf-8"))
     block = next(n for n in tree.body if isinstance(n, ast.If) and _is_type_checking(n))
     seen = {alias.name: node.module for node in block.body for alias in node.names}
-    assert seen == planner._HOMES  # every public name, from the module it is looked up in at run time
+    assert sorted(seen) == planner.__all__
+    for name, home in seen.items():  # the object the package hands out is the one its home defines
+        assert getattr(planner, name) is vars(importlib.import_module(home))[name], name
     assert (ROOT / "coordmotion" / "py.typed").is_file()
 
 
