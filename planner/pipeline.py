@@ -14,7 +14,6 @@ from coordmotion.planner.cell import Cell, most_rows
 from coordmotion.planner.raw import generate_raw
 from coordmotion.planner.repair import repair_plan
 from coordmotion.planner.repair.pace import binding_of, raw_speeds
-from coordmotion.planner.report.reasons import warnings_for
 from coordmotion.planner.types import Plan, Progress
 from coordmotion.planner.verify import Verification, ends_inside_a_row, merge, program_violations, verify_rows
 
@@ -22,9 +21,8 @@ from coordmotion.planner.verify import Verification, ends_inside_a_row, merge, p
 def plan(cell: Cell, *, repair: bool = True, progress: Progress | None = None) -> Plan:
     """The whole pipeline for one cell; ``repair=False``: the verdict of the raw motion alone."""
     raw = generate_raw(cell, progress)
-    warnings = warnings_for(cell, raw.trajectory)
     if repair:
-        return repair_plan(cell, raw, warnings, progress)
+        return repair_plan(cell, raw, progress)
     final = merge(raw.violations, program_violations(cell, raw.trajectory))
     program = None if final else raw.trajectory
     binding = ()
@@ -32,7 +30,7 @@ def plan(cell: Cell, *, repair: bool = True, progress: Progress | None = None) -
         traj = raw.trajectory
         tcp_paths = [traj.tcp[:, 0:3], traj.tcp[:, 4:7]]
         binding = binding_of(cell, traj, traj.t, traj.t, raw_speeds(tcp_paths, traj.t))
-    return Plan(cell, raw, program, final, (), warnings, raw.causes, binding, checked=raw.trajectory)
+    return Plan(cell, raw, program, final, (), raw.causes, binding, checked=raw.trajectory)
 
 
 def verify_csv(cell: Cell, path: str | os.PathLike) -> Verification:

@@ -239,7 +239,8 @@ class Plan:
     the entries of report.json final.binding (what sets the cycle time); ``causes`` why it is
     no-go besides ``final_violations``, the root cause first; ``checked`` the trajectory the
     final violations were found in (the raw run, or a timed program that failed its check),
-    where the report places them.
+    where the report places them. Its warnings are the report's to find and word
+    (:func:`planner.report.json.report_warnings`): no stage carries a sentence.
     """
 
     cell: "Cell"
@@ -247,13 +248,12 @@ class Plan:
     program: Trajectory | None
     final_violations: tuple[Violation, ...]
     repairs: tuple[Repair, ...] = ()
-    warnings: tuple[str, ...] = ()
     causes: tuple[Cause, ...] = ()
     binding: tuple[BindingEntry, ...] = ()
     checked: Trajectory | None = None
 
     def __post_init__(self):
-        for name in ("final_violations", "repairs", "warnings", "causes", "binding"):
+        for name in ("final_violations", "repairs", "causes", "binding"):
             object.__setattr__(self, name, tuple(getattr(self, name)))
 
     @property

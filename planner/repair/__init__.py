@@ -4,7 +4,8 @@ Its modules, in the order the repair applies them: :mod:`~planner.repair.rigid`,
 :mod:`~planner.repair.branches`, :mod:`~planner.repair.replan` (casadi, imported only where a
 path needs it), :mod:`~planner.repair.retime` and :mod:`~planner.repair.jerk` under
 :mod:`~planner.repair.pace`; :mod:`~planner.repair.run` puts them together. It imports nothing
-above it: the pipeline calls it, the report and the checks are passed in as values.
+above it, the report included (an import contract says so): the pipeline calls it, and what it
+did and why comes back as data (:mod:`planner.types`) for the report to word.
 What each repair is and reports: docs/cell-format.md, "Repairs".
 """
 

@@ -60,10 +60,10 @@ def _position_problems(joints: np.ndarray, status: np.ndarray, limits: PairLimit
     return bool(outside.any() or (status != IKStatus.OK).any())
 
 
-def repair_plan(cell: Cell, raw: RawRun, warnings: list[str], progress: Progress | None = None) -> Plan:
+def repair_plan(cell: Cell, raw: RawRun, progress: Progress | None = None) -> Plan:
     """Repair the raw motion of ``cell`` and return a verified :class:`Plan`."""
     if not raw.reached:  # no path to repair: the generator did not get there
-        return _no_go(cell, raw, warnings, [])
+        return _no_go(cell, raw, [])
     repairs: list[Repair] = []
     limits = PairLimits.of(cell.robots["A"].limits, cell.robots["B"].limits)
     traj = raw.trajectory
@@ -95,17 +95,17 @@ def repair_plan(cell: Cell, raw: RawRun, warnings: list[str], progress: Progress
             replanned = _replan_ranges(cell, a, b, gamma, repairs, progress)
             joints = _joints_in_range(cell, replanned, limits)
             if joints is None:
-                return _no_go(cell, raw, warnings, repairs)
+                return _no_go(cell, raw, repairs)
             # the bent path may come too close where the raw one did not
             crowded = crowded or clearance_violations(cell.station, joints, cell.sample_time)
         if crowded:  # re-plan the input path keeping the clearance and the ranges at once
             replanned = _replan_clearance(cell, path, crowded, repairs, progress)
             joints = _joints_in_range(cell, replanned, limits)
             if joints is None:
-                return _no_go(cell, raw, warnings, repairs)
+                return _no_go(cell, raw, repairs)
         a, b, gamma = replanned
         path_speeds = raw_speeds([a, b], grid)
-    plan = _timed(cell, raw, warnings, repairs, joints, grid, speeds, path_speeds, limits, progress)
+    plan = _timed(cell, raw, repairs, joints, grid, speeds, path_speeds, limits, progress)
     return _still_too_close(cell, plan) if crowded else plan
 
 
@@ -157,18 +157,18 @@ def _replan_clearance(cell, path, crowded: list[Violation], repairs: list[Repair
     return result.a_in_za, result.b_in_za, result.gamma
 
 
-def _no_go(cell: Cell, raw: RawRun, warnings, repairs: list[Repair]) -> Plan:
+def _no_go(cell: Cell, raw: RawRun, repairs: list[Repair]) -> Plan:
     """No program: the path itself is infeasible (or never ends); the final violations are the
     raw checks', what no timing can fix where there is such, a clearance re-plan that found no
     path the first cause."""
     geometric = [v for v in raw.violations if v.kind not in TIMING_KINDS]
     final = list(raw.violations) if not raw.reached else (geometric or list(raw.violations))
     failed = [RepairFailed(r) for r in repairs if r.method == RepairMethod.CLEARANCE and r.status != Status.OK]
-    return Plan(cell, raw, None, final, repairs, warnings, (*failed[-1:], *raw.causes),
+    return Plan(cell, raw, None, final, repairs, (*failed[-1:], *raw.causes),
                 checked=raw.trajectory)
 
 
-def _timed(cell: Cell, raw: RawRun, warnings, repairs: list[Repair], joints: np.ndarray, grid: np.ndarray,
+def _timed(cell: Cell, raw: RawRun, repairs: list[Repair], joints: np.ndarray, grid: np.ndarray,
            speeds: np.ndarray, path_speeds: np.ndarray, limits: PairLimits, progress) -> Plan:
     """Time the joint path for both robots at once under the pace cap and verify the sampled
     program: no TCP faster than max(programmed, raw speed there), ``speeds`` (N-1, 2) mm/s the
@@ -181,10 +181,9 @@ def _timed(cell: Cell, raw: RawRun, warnings, repairs: list[Repair], joints: np.
     if np.all(joints == joints[0]):  # nothing moves (start = goal): the one row is the program
         program = program_of_joints(cell, joints[:1])
         final = program_violations(cell, program)
-        return Plan(cell, raw, program if not final else None, final, repairs, warnings, raw.causes)
+        return Plan(cell, raw, program if not final else None, final, repairs, raw.causes)
     has_jerk = limits.has_jerk
     kind = RepairKind.JERK if has_jerk else RepairKind.RETIME
-    raw_duration = raw.trajectory.duration_s
     # one interpolant for every re-timing of the path (the jerk timing has its own)
     shared = retime_mod.path_interpolant(joints, grid)
     last: list[Violation] = []
@@ -212,23 +211,26 @@ def _timed(cell: Cell, raw: RawRun, warnings, repairs: list[Repair], joints: np.
         if progress is not None and last:
             progress(f"{cell.name}: the sampled program breaks {len(last)} limit(s) at scale {scale:g}; tightening")
         if not last:
-            optimal = _own_path_optimum(cell, program, timed.path_s, grid, speeds, limits)
-            cost = TimingCost(
-                duration_before_s=round(raw_duration, 9),
-                duration_after_s=round(program.duration_s, 9),
-                optimal_duration_s=round(optimal, 9) if math.isfinite(optimal) else None,
-                ratio_to_optimal=(round(program.duration_s / optimal, 6)
-                                  if math.isfinite(optimal) and optimal > 0 else None),
-                limit_scale=scale)
+            cost = _timing_cost(raw.trajectory.duration_s, program,
+                                _own_path_optimum(cell, program, timed.path_s, grid, speeds, limits), scale)
             method = RepairMethod.TOPP_RA_JERK if has_jerk else RepairMethod.TOPP_RA
             repairs.append(Repair(kind, _timing_breaks(raw.violations), method=method, cost=cost))
-            return Plan(cell, raw, program, [], repairs, warnings,
+            return Plan(cell, raw, program, [], repairs,
                         binding=binding_of(cell, program, timed.path_s, grid, speeds))
     failure = TimingFailure(kind, dt, solver_message, tuple(untimeable), len(last), LIMIT_SCALES[-1])
     repairs.append(Repair(kind, failure, status=Status.FAILED))
     final = last or merge(raw.violations)
-    return Plan(cell, raw, None, final, repairs, warnings, (failure,),
+    return Plan(cell, raw, None, final, repairs, (failure,),
                 checked=program if last else raw.trajectory)
+
+
+def _timing_cost(raw_duration_s: float, program, optimal_s: float, scale: float) -> TimingCost:
+    """What a timing that passed cost: the durations (s) and the ratio to the optimum."""
+    finite = math.isfinite(optimal_s)
+    return TimingCost(duration_before_s=round(raw_duration_s, 9), duration_after_s=round(program.duration_s, 9),
+                      optimal_duration_s=round(optimal_s, 9) if finite else None,
+                      ratio_to_optimal=round(program.duration_s / optimal_s, 6) if finite and optimal_s > 0 else None,
+                      limit_scale=scale)
 
 
 def _own_path_optimum(cell: Cell, program, path_s: np.ndarray, grid: np.ndarray, speeds: np.ndarray,

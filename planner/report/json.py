@@ -16,7 +16,7 @@ import numpy as np
 
 from coordmotion.limits.checks import peak_rates
 from coordmotion.planner.cell import shown_path, shown_text
-from coordmotion.planner.report.reasons import plan_reasons, repair_reason, verification_reasons
+from coordmotion.planner.report.reasons import plan_reasons, repair_reason, verification_reasons, warnings_for
 from coordmotion.planner.schemas import VERIFY_SCHEMA_ID
 from coordmotion.planner.types import BindingEntry, Plan, Repair, RepairMethod
 from coordmotion.planner.verify import Verification
@@ -115,11 +115,12 @@ def to_dict(plan: Plan) -> dict:
     })
 
 
-def report_warnings(plan) -> list[str]:
-    """The plan's warnings, and for each robot without a jerk limit the final program's peak
-    jerk (finite differences at the output period): unchecked, it can be far beyond what a
-    palletizer's drives take, and nothing else would say so."""
-    out = list(plan.warnings)
+def report_warnings(plan: Plan) -> list[str]:
+    """The plan's warnings: its raw run's (:func:`~planner.report.reasons.warnings_for`), and for
+    each robot without a jerk limit the final program's peak jerk (finite differences at the
+    output period): unchecked, it can be far beyond what a palletizer's drives take, and nothing
+    else would say so."""
+    out = warnings_for(plan.cell, plan.raw.trajectory)
     if plan.program is None:
         return out
     pk = peaks(plan.program.joints, plan.cell.sample_time)

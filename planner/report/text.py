@@ -74,8 +74,13 @@ def to_text(plan: Plan) -> str:
     if plan.final_violations and plan.program is not None:
         lines.append("  final program violations:")
         lines += [f"    {_violation_line(v)}" for v in plan.final_violations]
-    lines.append("  limits used:")
-    legend = {}
+    return "\n".join(lines + _limits_lines(cell))
+
+
+def _limits_lines(cell: Cell) -> list[str]:
+    """The limits used, each with a tag of its source, then the sources by tag."""
+    lines = ["  limits used:"]
+    legend: dict[str, str] = {}
     for name in "AB":
         lim = cell.robots[name].limits
         for key in LIMIT_KEYS:
@@ -86,8 +91,7 @@ def to_text(plan: Plan) -> str:
             source = lim.sources[key]
             tag = legend.setdefault(source, f"[{len(legend) + 1}]")
             lines.append(f"    {name}.{key}: {', '.join(f'{x:g}' for x in value)} {_LIMIT_UNIT[key]} {tag}")
-    lines += [f"    {tag} {source}" for source, tag in legend.items()]
-    return "\n".join(lines)
+    return lines + [f"    {tag} {source}" for source, tag in legend.items()]
 
 
 #: Entries of final.binding the text report names.

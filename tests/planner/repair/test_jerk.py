@@ -146,7 +146,7 @@ def test_the_untightened_profile_bounds_every_window_from_below():
     checked = 0
     for window in (0.2, 0.1, 0.05, 0.02):
         low = jm._profile_time(ss, bounds, VEL, ACC, JERK, window) + window
-        res = jm._timed_with_window(pp, path, ss, bounds, VEL, ACC, JERK, 0.001, window, [40])
+        res = jm._timed_with_window(pp, path, ss, bounds, VEL, ACC, JERK, 0.001, window, jm._ToppBudget(40))
         if res.status == "ok":
             checked += 1
             assert res.duration_s >= low - 1e-12, (window, res.duration_s, low)
