@@ -47,7 +47,7 @@ if TYPE_CHECKING:  # the same names as __getattr__ below, for type checkers (the
     from coordmotion.planner.types import (BindingEntry, BranchTurn, Cause, CorrectorDiverged, DistanceDrift, PathReplan,
                                            Plan, Progress, RawRun, RawTimingBreaks, Repair, RepairCause, RepairFailed,
                                            RepairKind, RepairMethod, Status, StillTooClose, TimingCost, TimingFailure,
-                                           Trajectory)
+                                           Trajectory, Verdict)
     from coordmotion.planner.verify import Verification, verify_program, verify_rows
 
 #: The public names of each home module, in the order of the imports above.
@@ -64,7 +64,7 @@ _REPORT = ("CheckedCell", "plan_reasons", "repair_reason", "to_dict", "to_junit"
            "verification_text")
 _TYPES = ("BindingEntry", "BranchTurn", "Cause", "CorrectorDiverged", "DistanceDrift", "PathReplan", "Plan", "Progress",
           "RawRun", "RawTimingBreaks", "Repair", "RepairCause", "RepairFailed", "RepairKind", "RepairMethod", "Status",
-          "StillTooClose", "TimingCost", "TimingFailure", "Trajectory")
+          "StillTooClose", "TimingCost", "TimingFailure", "Trajectory", "Verdict")
 _VERIFY = ("Verification", "verify_program", "verify_rows")
 
 __all__ = sorted(_CHECKS + _CLEARANCE + _GEOMETRY + _MODELS + _CELL + _CONTROLLERS + _EXPORT + _ONLINE + _PIPELINE + _REPORT + _TYPES + _VERIFY)

@@ -28,6 +28,13 @@ if TYPE_CHECKING:  # for annotations only: planner.cell is a stage below, not ne
 Progress = Callable[[str], None]
 
 
+class Verdict(StrEnum):
+    """report.json ``verdict`` of a plan or a verified program."""
+
+    GO = "go"
+    NO_GO = "no-go"
+
+
 class Status(StrEnum):
     """How a solver stage (re-planning, timing) ended."""
 
@@ -260,3 +267,7 @@ class Plan:
     def go(self) -> bool:
         """A program, nothing it breaks, nothing else wrong: from the data alone, never from words."""
         return self.program is not None and not self.final_violations and not self.causes
+
+    @property
+    def verdict(self) -> Verdict:
+        return Verdict.GO if self.go else Verdict.NO_GO

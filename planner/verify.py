@@ -20,7 +20,7 @@ from coordmotion.limits.clearance import clearance_violations
 from coordmotion.limits.tolerances import TIME_GRID_TOLERANCE_S
 from coordmotion.planner.cell import Cell
 from coordmotion.planner.pair import distance_change_of_joints, program_of_joints
-from coordmotion.planner.types import Trajectory
+from coordmotion.planner.types import Trajectory, Verdict
 
 
 def program_violations(cell: Cell, program: Trajectory) -> list[Violation]:
@@ -71,6 +71,10 @@ class Verification:
     @property
     def go(self) -> bool:
         return not self.violations and not self.problems
+
+    @property
+    def verdict(self) -> Verdict:
+        return Verdict.GO if self.go else Verdict.NO_GO
 
 
 def verify_program(cell: Cell, program: Trajectory) -> Verification:

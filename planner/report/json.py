@@ -97,7 +97,7 @@ def to_dict(plan: Plan) -> dict:
         "schema": SCHEMA_ID,
         "cell": cell.name,
         "file": cell.path,
-        "verdict": "go" if plan.go else "no-go",
+        "verdict": str(plan.verdict),
         "duration_s": _r(program.duration_s) if program is not None else None,
         "raw": {
             "duration_s": _r(raw.duration_s),
@@ -141,7 +141,7 @@ def verification_dict(result: Verification) -> dict:
     return json_ready({
         "schema": VERIFY_SCHEMA_ID,
         "cell": result.cell.name,
-        "verdict": "go" if result.go else "no-go",
+        "verdict": str(result.verdict),
         "duration_s": result.program.duration_s,
         "violations": [v.as_dict() for v in result.violations],
         "peak": peaks(result.program.joints, result.cell.sample_time),
