@@ -348,22 +348,19 @@ def _check_path_length(path: str, option: str) -> None:
 
 
 def _verify(args) -> int:
-    from coordmotion.planner.cell import load_cell, most_rows, shown_path
-    from coordmotion.planner.export import read_program_csv
-    from coordmotion.planner.verify import check_period, ends_inside_a_row, verify_csv
+    from coordmotion.planner.cell import load_cell
+    from coordmotion.planner.pipeline import verify_csv
+    from coordmotion.planner.report import verification_dict, verification_text
 
     cell = load_cell(args.cell)
     try:
-        t, joints = read_program_csv(args.program, max_rows=most_rows())
-        check_period(cell, t, shown_path(args.program))
-        cut_off = ends_inside_a_row(args.program)
+        result = verify_csv(cell, args.program)  # the CSV read, bounded and at the cell's period
     except (OSError, ValueError) as exc:
         raise InputError(str(exc)) from None
-    result = verify_csv(cell, t, joints, cut_off=cut_off)
     if args.json:
-        _emit(json.dumps(result.as_dict(), indent=2, allow_nan=False))
+        _emit(json.dumps(verification_dict(result), indent=2, allow_nan=False))
     else:
-        _emit(result.text())
+        _emit(verification_text(result))
     return EXIT_GO if result.go else EXIT_NO_GO
 
 

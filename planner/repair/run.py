@@ -18,19 +18,21 @@ needs it, each listed in the report with its reason and its cost:
    one path parameter for both robots, so the pair keeps its relative geometry, under the pace
    cap of :mod:`planner.repair.pace` (no TCP faster than the larger of its programmed and its
    raw speed).
-5. Verification (:func:`planner.verify.verify_program`): the sampled program is re-checked at
+5. Verification (:func:`planner.verify.program_violations`): the sampled program is re-checked at
    its output period by the one checker, with the distance and the goals from FK of the written
    joints; where the check fails, the timing is redone with tighter limits, up to
    :data:`LIMIT_SCALES`. Only a program that passes is returned as the plan's program.
 
 The stages build their pieces (repairs, violations, the program); the :class:`Plan` is made
-once, at the end.
+once, at the end. Every repair and every no-go carries its cause as data (:mod:`planner.types`);
+the words are :mod:`planner.report`'s, which this stage does not import.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Sequence
 
 import numpy as np
 
@@ -44,9 +46,10 @@ from coordmotion.planner.repair.branches import choose_branches
 from coordmotion.planner.repair.pace import (binding_of, pace_cap, pace_lowered, pace_use, raw_interval_speeds,
                                                raw_speeds)
 from coordmotion.planner.repair.rigid import densify, rigid_length, task_path
-from coordmotion.planner.report.reasons import clearance_pairs_text, reasons_for, violation_words
-from coordmotion.planner.types import Plan, Progress, RawRun, Repair, RepairKind, RepairMethod, Status, TimingCost
-from coordmotion.planner.verify import merge, verify_program
+from coordmotion.planner.types import (DistanceDrift, PathReplan, Plan, Progress, RawRun,
+                                       RawTimingBreaks, Repair, RepairFailed, RepairKind, RepairMethod, Status,
+                                       StillTooClose, TimingCost, TimingFailure)
+from coordmotion.planner.verify import merge, program_violations
 
 #: Limit scales tried in turn when the sampled program still breaks a limit after timing.
 LIMIT_SCALES = (1.0, 0.99, 0.97, 0.94, 0.9, 0.8, 0.65, 0.5)
@@ -59,10 +62,10 @@ def _position_problems(joints: np.ndarray, status: np.ndarray, limits: PairLimit
     return bool(outside.any() or (status != IKStatus.OK).any())
 
 
-def repair_plan(cell: Cell, raw: RawRun, warnings: list[str], progress: Progress | None = None) -> Plan:
+def repair_plan(cell: Cell, raw: RawRun, progress: Progress | None = None) -> Plan:
     """Repair the raw motion of ``cell`` and return a verified :class:`Plan`."""
     if not raw.reached:  # no path to repair: the generator did not get there
-        return _no_go(cell, raw, warnings, [])
+        return _no_go(cell, raw, [])
     repairs: list[Repair] = []
     limits = PairLimits.of(cell.robots["A"].limits, cell.robots["B"].limits)
     traj = raw.trajectory
@@ -73,20 +76,15 @@ def repair_plan(cell: Cell, raw: RawRun, warnings: list[str], progress: Progress
     drift = float(np.abs(traj.distance_change).max())
     if drift > cell.distance_tolerance:
         a, b = rigid_length(a, b, l0)
-        repairs.append(Repair(
-            RepairKind.REPLAN, method=RepairMethod.RIGID_LENGTH,
-            reason=f"the corrector lets the TCP-TCP distance change by {drift:.3f} mm, over the "
-                   f"{cell.distance_tolerance:g} mm tolerance; both TCPs moved onto the "
-                   f"{l0:.3f} mm sphere about each other (at most {drift / 2:.3f} mm each)",
-            max_shift_mm=round(drift / 2.0, 9),
-        ))
+        repairs.append(Repair(RepairKind.REPLAN, DistanceDrift(drift, cell.distance_tolerance, l0),
+                              method=RepairMethod.RIGID_LENGTH, max_shift_mm=round(drift / 2.0, 9)))
     reach_ok = not any(v.kind in ("unreachable", "singular") for v in raw.violations)
     if grid is raw_grid and not repairs and reach_ok:  # the raw path itself: IK already done
         joints, status = traj.joints, np.zeros((traj.joints.shape[0], 2), dtype=np.int8)
     else:
         joints, status = joints_of_path(cell, a, b, gamma)
-    joints, notes = choose_branches(joints, limits)
-    repairs += [Repair(RepairKind.REPLAN, method=RepairMethod.BRANCH, reason=note) for note in notes]
+    joints, turns = choose_branches(joints, limits)
+    repairs += [Repair(RepairKind.REPLAN, turn, method=RepairMethod.BRANCH) for turn in turns]
     crowded = [v for v in raw.violations if v.kind == "clearance"]
     out_of_range = _position_problems(joints, status, limits)
     # the raw speeds at each s, the pace cap's reference (pace.py): a path made dense or
@@ -99,17 +97,17 @@ def repair_plan(cell: Cell, raw: RawRun, warnings: list[str], progress: Progress
             replanned = _replan_ranges(cell, a, b, gamma, repairs, progress)
             joints = _joints_in_range(cell, replanned, limits)
             if joints is None:
-                return _no_go(cell, raw, warnings, repairs)
+                return _no_go(cell, raw, repairs)
             # the bent path may come too close where the raw one did not
             crowded = crowded or clearance_violations(cell.station, joints, cell.sample_time)
         if crowded:  # re-plan the input path keeping the clearance and the ranges at once
             replanned = _replan_clearance(cell, path, crowded, repairs, progress)
             joints = _joints_in_range(cell, replanned, limits)
             if joints is None:
-                return _no_go(cell, raw, warnings, repairs)
+                return _no_go(cell, raw, repairs)
         a, b, gamma = replanned
         path_speeds = raw_speeds([a, b], grid)
-    plan = _timed(cell, raw, warnings, repairs, joints, grid, speeds, path_speeds, limits, progress)
+    plan = _timed(cell, raw, repairs, joints, grid, speeds, path_speeds, limits, progress)
     return _still_too_close(cell, plan) if crowded else plan
 
 
@@ -125,13 +123,11 @@ def _joints_in_range(cell, path, limits: PairLimits) -> np.ndarray | None:
 
 def _still_too_close(cell: Cell, plan: Plan) -> Plan:
     """A clearance re-plan whose timed, verified program still comes too close (between the
-    path's samples) is a no-go whose first reason says so, in the re-plan's words."""
+    path's samples) is a no-go whose first cause says so."""
     close = [v for v in plan.final_violations if v.kind == "clearance"]
     if plan.go or not close:
         return plan
-    lead = (f"no path found that keeps {cell.clearance:g} mm between {clearance_pairs_text(close)}: the "
-            f"re-planned path, timed and verified at every row of the program, still comes too close")
-    return dataclasses.replace(plan, reasons=(lead, *plan.reasons))
+    return dataclasses.replace(plan, causes=(StillTooClose(cell.clearance, tuple(close)), *plan.causes))
 
 
 def _replan_ranges(cell, a, b, gamma, repairs: list[Repair], progress):
@@ -141,9 +137,8 @@ def _replan_ranges(cell, a, b, gamma, repairs: list[Repair], progress):
     if progress is not None:
         progress(f"{cell.name}: re-planning the path to keep every joint inside its range")
     result = replan_ranges(cell, a, b, gamma)
-    repairs.append(Repair(RepairKind.REPLAN, method=RepairMethod.JOINT_RANGE, status=result.status,
-                          reason="a joint leaves its range (or a pose is out of reach): "
-                                 + result.message))
+    repairs.append(Repair(RepairKind.REPLAN, PathReplan(result.message), method=RepairMethod.JOINT_RANGE,
+                          status=result.status))
     if result.status != Status.OK:
         return None
     return result.a_in_za, result.b_in_za, result.gamma
@@ -157,29 +152,25 @@ def _replan_clearance(cell, path, crowded: list[Violation], repairs: list[Repair
     if progress is not None:
         progress(f"{cell.name}: re-planning the path to keep the clearance")
     result = replan_clearance(cell, *path)
-    what = clearance_pairs_text(crowded)
-    if result.status == Status.OK:
-        reason = f"the path comes closer than the clearance ({what}); re-planned around: {result.message}"
-    else:
-        reason = (f"no path found that keeps {cell.clearance:g} mm between {what}: "
-                  f"{result.message}")
-    repairs.append(Repair(RepairKind.REPLAN, method=RepairMethod.CLEARANCE, status=result.status, reason=reason))
+    repairs.append(Repair(RepairKind.REPLAN, PathReplan(result.message, tuple(crowded), cell.clearance),
+                          method=RepairMethod.CLEARANCE, status=result.status))
     if result.status != Status.OK:
         return None
     return result.a_in_za, result.b_in_za, result.gamma
 
 
-def _no_go(cell: Cell, raw: RawRun, warnings, repairs: list[Repair]) -> Plan:
-    """No program: the path itself is infeasible (or never ends); the reasons come from the
-    raw checks, what no timing can fix where there is such."""
+def _no_go(cell: Cell, raw: RawRun, repairs: list[Repair]) -> Plan:
+    """No program: the path itself is infeasible (or never ends); the final violations are the
+    raw checks', what no timing can fix where there is such, a clearance re-plan that found no
+    path the first cause."""
     geometric = [v for v in raw.violations if v.kind not in TIMING_KINDS]
     final = list(raw.violations) if not raw.reached else (geometric or list(raw.violations))
-    reasons = reasons_for(cell, raw, final, raw.trajectory)
-    failed = [r for r in repairs if r.method == RepairMethod.CLEARANCE and r.status != Status.OK]
-    return Plan(cell, raw, None, final, repairs, warnings, [r.reason for r in failed[-1:]] + reasons)
+    failed = [RepairFailed(r) for r in repairs if r.method == RepairMethod.CLEARANCE and r.status != Status.OK]
+    return Plan(cell, raw, None, final, repairs, (*failed[-1:], *raw.causes),
+                checked=raw.trajectory)
 
 
-def _timed(cell: Cell, raw: RawRun, warnings, repairs: list[Repair], joints: np.ndarray, grid: np.ndarray,
+def _timed(cell: Cell, raw: RawRun, repairs: list[Repair], joints: np.ndarray, grid: np.ndarray,
            speeds: np.ndarray, path_speeds: np.ndarray, limits: PairLimits, progress) -> Plan:
     """Time the joint path for both robots at once under the pace cap and verify the sampled
     program: no TCP faster than max(programmed, raw speed there), ``speeds`` (N-1, 2) mm/s the
@@ -191,19 +182,19 @@ def _timed(cell: Cell, raw: RawRun, warnings, repairs: list[Repair], joints: np.
     pace = pace_cap(path_speeds, [cell.robots[n].speed for n in "AB"], speeds)
     if np.all(joints == joints[0]):  # nothing moves (start = goal): the one row is the program
         program = program_of_joints(cell, joints[:1])
-        final = verify_program(cell, program)
-        return Plan(cell, raw, program if not final else None, final, repairs, warnings,
-                    reasons_for(cell, raw, final))
+        final = program_violations(cell, program)
+        return Plan(cell, raw, program if not final else None, final, repairs, raw.causes)
     has_jerk = limits.has_jerk
     kind = RepairKind.JERK if has_jerk else RepairKind.RETIME
-    raw_duration = raw.trajectory.duration_s
     # one interpolant for every re-timing of the path (the jerk timing has its own)
     shared = retime_mod.path_interpolant(joints, grid)
     # no program of this path is shorter than its time-optimal one: a bound on the rows before any are made
     shortest = retime_mod.optimal_duration(joints, grid, limits.velocity, limits.acceleration, pace=pace)
     check_program(cell, shortest, "the time-optimal program of this path")
     last: list[Violation] = []
-    failure = ""
+    solver_message = None
+    untimeable: list[Violation] = []
+    pace_overrun = None  # the worst row's pace use where lowering the cap did not bring it in
     programmed = [cell.robots[n].speed for n in "AB"]
     for scale in LIMIT_SCALES:
         pace_now = pace
@@ -217,22 +208,22 @@ def _timed(cell: Cell, raw: RawRun, warnings, repairs: list[Repair], joints: np.
                 timed = retime_mod.retime(joints, grid, limits.velocity, limits.acceleration, dt,
                                           limit_scale=scale, pace=pace_now, path=shared)
             if timed.status != Status.OK:
-                failure = timed.message
+                solver_message = timed.message
                 break
             check_program(cell, timed.duration_s, "the re-timed program")  # before it is checked and written
             program = program_of_joints(cell, timed.joints_deg)
-            last = verify_program(cell, program)
+            last = program_violations(cell, program)
             if last:
                 break
             # the pace cap, row by row as the contract measures it (docs/cell-format.md 1.1.2)
             use = pace_use([program.tcp[:, 0:3], program.tcp[:, 4:7]], dt, timed.path_s, grid, speeds, programmed)
-            if use.max() <= 1.0 + PACE_ROW_SLACK:
+            pace_overrun = float(use.max())
+            if pace_overrun <= 1.0 + PACE_ROW_SLACK:
+                pace_overrun = None
                 break
-            failure = (f"rows of the timed program stay over the pace cap (up to {use.max():.4f} of it) "
-                       f"after {PACE_ROUNDS} rounds of lowering it there")
             if progress is not None:
                 progress(f"{cell.name}: {int((use > 1.0 + PACE_ROW_SLACK).sum())} row(s) over the pace cap "
-                         f"(up to {use.max():.4f}); lowering it there")
+                         f"(up to {pace_overrun:.4f}); lowering it there")
             pace_now = pace_lowered(pace_now, use, timed.path_s, grid)
         else:  # every round left rows over the pace cap: the next scale, or no program
             last = []
@@ -241,36 +232,32 @@ def _timed(cell: Cell, raw: RawRun, warnings, repairs: list[Repair], joints: np.
             if timed.status == Status.INFEASIBLE:  # no timing of this path exists: tighter limits won't help
                 break
             continue
-        geometric = [v for v in last if v.kind not in TIMING_KINDS]
-        if geometric:  # the path itself is off (distance, goal, range): no timing will fix it
-            failure = "the timed path breaks what timing cannot fix: " + "; ".join(
-                violation_words(v) for v in geometric)
+        untimeable = [v for v in last if v.kind not in TIMING_KINDS]
+        if untimeable:  # the path itself is off (distance, goal, range): no timing will fix it
             break
         if progress is not None and last:
             progress(f"{cell.name}: the sampled program breaks {len(last)} limit(s) at scale {scale:g}; tightening")
         if not last:
-            optimal = _own_path_optimum(cell, program, timed.path_s, grid, speeds, limits)
-            cost = TimingCost(
-                duration_before_s=round(raw_duration, 9),
-                duration_after_s=round(program.duration_s, 9),
-                optimal_duration_s=round(optimal, 9) if math.isfinite(optimal) else None,
-                optimal_under="joint velocity and acceleration limits and the pace cap (no jerk)",
-                ratio_to_optimal=(round(program.duration_s / optimal, 6)
-                                  if math.isfinite(optimal) and optimal > 0 else None),
-                limit_scale=scale)
-            method = ("TOPP-RA with a jerk budget, then time-window smoothing" if has_jerk
-                      else "TOPP-RA (exact stage LPs), constant path acceleration per interval")
-            repairs.append(Repair(kind, method=method, reason=_timing_reason(raw.violations), cost=cost))
-            return Plan(cell, raw, program, [], repairs, warnings, [],
-                        binding_of(cell, program, timed.path_s, grid, speeds))
-    what = "jerk-limited timing" if has_jerk else "time re-parameterisation"
-    repairs.append(Repair(kind, status=Status.FAILED,
-                          reason=failure or f"the sampled program still breaks {len(last)} limit(s)"))
+            cost = _timing_cost(raw.trajectory.duration_s, program,
+                                _own_path_optimum(cell, program, timed.path_s, grid, speeds, limits), scale)
+            method = RepairMethod.TOPP_RA_JERK if has_jerk else RepairMethod.TOPP_RA
+            repairs.append(Repair(kind, _timing_breaks(raw.violations), method=method, cost=cost))
+            return Plan(cell, raw, program, [], repairs,
+                        binding=binding_of(cell, program, timed.path_s, grid, speeds))
+    failure = TimingFailure(kind, dt, solver_message, tuple(untimeable), len(last), LIMIT_SCALES[-1], pace_overrun)
+    repairs.append(Repair(kind, failure, status=Status.FAILED))
     final = last or merge(raw.violations)
-    reasons = [f"no {what} of the path was found that meets every limit at the "
-               f"{dt:g} s period ({failure or 'tightened down to ' + str(LIMIT_SCALES[-1])}); "
-               f"the raw motion breaks these:"] + reasons_for(cell, raw, final, program if last else raw.trajectory)
-    return Plan(cell, raw, None, final, repairs, warnings, reasons)
+    return Plan(cell, raw, None, final, repairs, (failure,),
+                checked=program if last else raw.trajectory)
+
+
+def _timing_cost(raw_duration_s: float, program, optimal_s: float, scale: float) -> TimingCost:
+    """What a timing that passed cost: the durations (s) and the ratio to the optimum."""
+    finite = math.isfinite(optimal_s)
+    return TimingCost(duration_before_s=round(raw_duration_s, 9), duration_after_s=round(program.duration_s, 9),
+                      optimal_duration_s=round(optimal_s, 9) if finite else None,
+                      ratio_to_optimal=round(program.duration_s / optimal_s, 6) if finite and optimal_s > 0 else None,
+                      limit_scale=scale)
 
 
 def _own_path_optimum(cell: Cell, program, path_s: np.ndarray, grid: np.ndarray, speeds: np.ndarray,
@@ -284,11 +271,6 @@ def _own_path_optimum(cell: Cell, program, path_s: np.ndarray, grid: np.ndarray,
                              limits.velocity, limits.acceleration)
 
 
-def _timing_reason(raw_violations: list[Violation]) -> str:
-    timing = [v for v in raw_violations if v.kind in TIMING_KINDS]
-    if not timing:
-        return "the raw program starts and ends with a step in speed; the timing brings it from rest to rest"
-    worst = max(timing, key=lambda v: v.peak / v.limit)
-    return (f"the raw program breaks {len(timing)} velocity/acceleration/jerk limit(s), worst robot "
-            f"{worst.robot} JT{worst.joint} {worst.kind} at {100 * worst.peak / worst.limit:.0f}% of its limit; "
-            f"re-timed along the same path, no TCP faster than the larger of its programmed and its raw speed")
+def _timing_breaks(raw_violations: Sequence[Violation]) -> RawTimingBreaks:
+    """Why the timing ran: the raw run's velocity, acceleration and jerk violations."""
+    return RawTimingBreaks(tuple(v for v in raw_violations if v.kind in TIMING_KINDS))
