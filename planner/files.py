@@ -41,8 +41,11 @@ def open_bounded(path: str | Path, limit: int, what: str) -> bytes:
                     "a FIFO (named pipe)" if stat.S_ISFIFO(mode) else "a special file")
             raise ValueError(f"{shown}: is {kind}, not a regular file; expected {what}")
         chunks, size = [], 0
+        # the first read asks for the whole file (one allocation of its size; a later chunk only
+        # if it grew), so the bytes are held once: b"".join of one chunk is that chunk
+        first = min(os.fstat(fd).st_size, limit) + 1
         while size <= limit:
-            chunk = os.read(fd, min(1 << 20, limit + 1 - size))
+            chunk = os.read(fd, min(first if not chunks else 1 << 20, limit + 1 - size))
             if not chunk:
                 break
             chunks.append(chunk)
