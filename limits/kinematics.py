@@ -17,8 +17,22 @@ the law of cosines in the triangle (l1, l2, d); the upper arm's absolute angle f
 the wrist vector; JT4 from gamma. The paper's figure is not available, so the convention is the
 spec's, not necessarily the paper's sign choices.
 
-Every function has a vectorised form over arrays of shape (..., 4) and the online loop has
-a scalar one (:func:`ik_scalar`, plain floats, no numpy); the tests check one against the other.
+Where the forms of one rule live (one home each):
+
+- Eqs. (6)-(10) are written once, in :func:`arm_solver`, generic over the array module: Python
+  floats via ``math`` for the online IK (:func:`ik_scalar`, :func:`ik_scalar_of`, which is
+  ``ik_scalar`` with the links bound: one body, no copy) and casadi expressions for the
+  replanner's symbolic IK (``planner.repair.replan``); both take eq. (5), JT1, on their own
+  (nearest the previous JT1 here, relative to the input path there).
+- The vectorised :func:`ik` over (..., 4) keeps its own numpy form beside them, in this module:
+  in blocks that stay in the CPU cache, in place, with sin and cos of the lower arm from the
+  angle-sum identities instead of two more transcendental passes. Written through
+  :func:`arm_solver` it would be several times slower and differ in the last bits (so would every
+  raw and program file); it agrees with the scalar form to a few ulp, tested in
+  tests/limits/test_kinematics.py (``test_vectorised_ik_matches_scalar_along_axis0``).
+- :func:`fk` and :func:`fk_scalar` likewise stand side by side (the spec's four lines each; numpy's
+  sin and cos need not round as libm's do), both tested on the same hand-computed poses there.
+
 Nothing returns NaN: an unreachable pose gets the nearest reachable arm configuration and a
 status, a singular one (TCP on the JT1 axis) keeps the previous JT1.
 """
@@ -242,47 +256,71 @@ _TWO_PI = 2.0 * math.pi
 
 
 def _bind(links: Links):
-    l1, l3, l4, l5, l6 = links.l1, links.l3, links.l4, links.l5, links.l6
-    l1_sq, l2_sq, two_l1 = l1 * l1, links.l2 * links.l2, 2.0 * l1
-    d_min, d_max = abs(l1 - links.l2), l1 + links.l2
-    d_floor = max(d_min, 1e-9)
-    hypot, atan2, acos, sin, cos = math.hypot, math.atan2, math.acos, math.sin, math.cos
+    arm = arm_solver(links)
+    hypot, atan2 = math.hypot, math.atan2
 
     def solve(x: float, y: float, z: float, gamma_deg: float, jt1_prev_deg: float):
         radius = hypot(x, y)
+        lower, upper, _, status = arm(radius, z)  # eqs. (6)-(10)
         if radius < SINGULAR_RADIUS_MM:
             status = _SINGULAR
             a1 = jt1_prev_deg * _RAD
         else:
-            status = _OK
             a1 = atan2(y, x)  # eq. (5), on the branch nearest the previous JT1
-            a1 = a1 + _TWO_PI * round((jt1_prev_deg * _RAD - a1) / _TWO_PI)
+            turn = jt1_prev_deg * _RAD - a1
+            # under 3 rad ``round`` gives no whole turn: a1 + 0.0, what a1 + 2 pi * 0 is, bit for bit
+            a1 = a1 + 0.0 if -3.0 < turn < 3.0 else a1 + _TWO_PI * round(turn / _TWO_PI)
+        q1 = a1 * _DEG
+        return q1, 90.0 - lower * _DEG, upper * _DEG, gamma_deg - q1, status
+
+    return solve
+
+
+def arm_solver(links: Links, xp=math, cos_margin: float = 0.0):
+    """Eqs. (6)-(10), written once for the scalar IK and the replanner's symbolic one.
+
+    Returns ``arm(radius, z) -> (lower, upper, d, status)``: for the TCP's horizontal radius
+    ``radius`` and height ``z`` (mm, robot base frame), the lower arm's angle from the
+    horizontal (eq. (9)) and the upper arm's (eq. (10)), both in rad, the shoulder-wrist
+    distance ``d`` (mm, eq. (8)) and an :class:`IKStatus` code (OK, TOO_FAR, TOO_NEAR; JT1 and
+    its singularity are the caller's, eq. (5)).
+
+    Generic over the array module ``xp``: ``math`` (Python floats: :func:`ik_scalar`, the online
+    loop) or ``casadi`` (symbolic expressions: ``planner.repair.replan``). The float form moves an
+    unreachable wrist onto the reachable annulus (the nearest arm configuration, never NaN) and
+    clamps cos(beta) to [-1, 1]; the symbolic one does neither branch (its constraints keep the
+    wrist reachable) and clamps cos(beta) by ``fmin``/``fmax`` to [-1 + cos_margin,
+    1 - cos_margin], off the points where acos has no derivative. Link constants are folded once,
+    so a float call is plain arithmetic; the vectorised :func:`ik` keeps its own numpy form of
+    the same equations (see the module docstring).
+    """
+    l1, l3, l4, l5, l6 = links.l1, links.l3, links.l4, links.l5, links.l6
+    l1_sq, l2_sq, two_l1 = l1 * l1, links.l2 * links.l2, 2.0 * l1
+    d_min, d_max = abs(l1 - links.l2), l1 + links.l2
+    d_floor = max(d_min, 1e-9)
+    cos_lo, cos_hi = -1.0 + cos_margin, 1.0 - cos_margin
+    symbolic = xp is not math
+    hypot = (lambda a, b: xp.sqrt(a * a + b * b)) if symbolic else math.hypot
+    atan2, acos, sin, cos = xp.atan2, xp.acos, xp.sin, xp.cos
+
+    def arm(radius, z):
         wrist_r = radius - l3 - l5  # eq. (6)
         wrist_z = z - l4 + l6  # eq. (7)
         d = hypot(wrist_r, wrist_z)  # eq. (8)
-        if d > d_max:
-            status = status or _TOO_FAR
-            d_c = d_max
-        elif d < d_min:
-            status = status or _TOO_NEAR
-            d_c = d_floor
-        else:  # reachable: d_c / d is exactly 1, so the wrist vector is used as it is
-            cos_beta = (l1_sq + d * d - l2_sq) / (two_l1 * d)
-            cos_beta = cos_beta if cos_beta > -1.0 else -1.0
-            cos_beta = cos_beta if cos_beta < 1.0 else 1.0
-            lower = atan2(wrist_z, wrist_r) + acos(cos_beta)  # eq. (9)
-            a3 = atan2(wrist_z - l1 * sin(lower), wrist_r - l1 * cos(lower))  # eq. (10)
-            q1 = a1 * _DEG
-            return q1, 90.0 - lower * _DEG, a3 * _DEG, gamma_deg - q1, status
+        d_c, reach_r, reach_z, status = d, wrist_r, wrist_z, _OK  # the wrist, where the arm reaches it
+        if not symbolic and (d > d_max or d < d_min):  # (a NaN d is neither)
+            d_c, status = (d_max, _TOO_FAR) if d > d_max else (d_floor, _TOO_NEAR)
+            scale = d_c / d if d > 0.0 else 1.0
+            reach_r, reach_z = wrist_r * scale, wrist_z * scale  # moved onto the reach
+        # law of cosines in the triangle (l1, l2, d): beta at the shoulder between d and l1
         cos_beta = (l1_sq + d_c * d_c - l2_sq) / (two_l1 * d_c)
-        cos_beta = cos_beta if cos_beta > -1.0 else -1.0
-        cos_beta = cos_beta if cos_beta < 1.0 else 1.0
+        if symbolic:
+            cos_beta = xp.fmin(xp.fmax(cos_beta, cos_lo), cos_hi)
+        else:
+            cos_beta = cos_beta if cos_beta > cos_lo else cos_lo
+            cos_beta = cos_beta if cos_beta < cos_hi else cos_hi
         lower = atan2(wrist_z, wrist_r) + acos(cos_beta)  # eq. (9)
-        scale = d_c / d if d > 0.0 else 1.0
-        a3 = atan2(  # eq. (10)
-            wrist_z * scale - l1 * sin(lower), wrist_r * scale - l1 * cos(lower)
-        )
-        q1 = a1 * _DEG
-        return q1, 90.0 - lower * _DEG, a3 * _DEG, gamma_deg - q1, status
+        upper = atan2(reach_z - l1 * sin(lower), reach_r - l1 * cos(lower))  # eq. (10)
+        return lower, upper, d, status
 
-    return solve
+    return arm

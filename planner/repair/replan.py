@@ -69,7 +69,7 @@ from pathlib import Path
 import numpy as np
 
 from coordmotion.limits.clearance import station_distances
-from coordmotion.limits.kinematics import IKStatus
+from coordmotion.limits.kinematics import IKStatus, arm_solver
 from coordmotion.limits.tolerances import REPLAN_BAND_SLACK_DEG as BAND_SLACK_DEG
 from coordmotion.limits.tolerances import REPLAN_REACH_MARGIN_MM as REACH_MARGIN_MM
 from coordmotion.limits.tolerances import SINGULAR_RADIUS_MM
@@ -569,14 +569,8 @@ def _symbolic_ik(ca, robot, pos_in_task, gamma_in_task, jt1_ref_deg: np.ndarray)
     cr, sr = ca.DM(np.cos(ref)), ca.DM(np.sin(ref))
     q1 = ca.DM(ref) + ca.atan2(cr * y - sr * x, cr * x + sr * y)  # eq. (5), relative to the input
     radius2 = x * x + y * y
-    wrist_r = ca.sqrt(radius2) - links.l3 - links.l5  # eq. (6)
-    wrist_z = z - links.l4 + links.l6  # eq. (7)
-    d = ca.sqrt(wrist_r * wrist_r + wrist_z * wrist_z)  # eq. (8)
-    cos_beta = (links.l1**2 + d * d - links.l2**2) / (2.0 * links.l1 * d)
-    cos_beta = ca.fmin(ca.fmax(cos_beta, -1.0 + ACOS_CLAMP), 1.0 - ACOS_CLAMP)
-    lower = ca.atan2(wrist_z, wrist_r) + ca.acos(cos_beta)  # eq. (9)
+    lower, q3, d, _ = arm_solver(links, ca, cos_margin=ACOS_CLAMP)(ca.sqrt(radius2), z)  # eqs. (6)-(10)
     q2 = 0.5 * math.pi - lower
-    q3 = ca.atan2(wrist_z - links.l1 * ca.sin(lower), wrist_r - links.l1 * ca.cos(lower))  # eq. (10)
     q1_deg = q1 * (180.0 / math.pi)
     q4_deg = gamma_base - q1_deg
     joints = ca.horzcat(q1_deg, q2 * (180.0 / math.pi), q3 * (180.0 / math.pi), q4_deg)

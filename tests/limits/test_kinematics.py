@@ -12,7 +12,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from coordmotion.limits.kinematics import IKStatus, fk, fk_scalar, ik, ik_scalar
+from coordmotion.limits.kinematics import IKStatus, arm_solver, fk, fk_scalar, ik, ik_scalar
 from coordmotion.limits.models import ZD130S
 
 LINKS = ZD130S.links
@@ -237,3 +237,34 @@ def test_too_far_gives_the_arm_stretched_toward_the_target():
     wrist = np.array([x - L3 - L5, z - L4 + L6])
     assert np.linalg.norm(wrist) == pytest.approx(L1 + L2, abs=1e-6)
     np.testing.assert_allclose(wrist / np.linalg.norm(wrist), np.array([wr, wz]) / math.hypot(wr, wz), atol=1e-9)
+
+
+def test_arm_solver_symbolic_form_is_the_float_form():
+    # eqs. (6)-(10) once for two array modules: the casadi expressions, evaluated, give the float
+    # form's angles and wrist distance (the symbolic clamp margin acts only at full stretch)
+    ca = pytest.importorskip("casadi")
+    radius, z = ca.SX.sym("radius"), ca.SX.sym("z")
+    lower, upper, d, _ = arm_solver(LINKS, ca, cos_margin=1e-9)(radius, z)
+    symbolic = ca.Function("arm", [radius, z], [lower, upper, d])
+    floats = arm_solver(LINKS)
+    rng = np.random.default_rng(5)
+    reach = L1 + L2
+    for _ in range(50):
+        # wrists strictly inside the annulus, so the float form needs no move onto the reach
+        dist, elevation = rng.uniform(abs(L1 - L2) + 50.0, reach - 50.0), rng.uniform(-1.5, 1.5)
+        r = LINKS.l3 + LINKS.l5 + dist * math.cos(elevation)
+        h = LINKS.l4 - LINKS.l6 + dist * math.sin(elevation)
+        got = [float(v) for v in symbolic(r, h)]
+        lo, up, dd, status = floats(r, h)
+        assert status == IKStatus.OK
+        np.testing.assert_allclose(got, [lo, up, dd], rtol=0, atol=1e-9)
+        assert dd == pytest.approx(dist, abs=1e-9)  # eq. (8) gives back the wrist distance drawn
+
+
+def test_arm_solver_moves_an_unreachable_wrist_onto_the_reach():
+    floats = arm_solver(LINKS)
+    far = LINKS.l3 + LINKS.l5 + (L1 + L2) * 2.0
+    lower, upper, d, status = floats(far, LINKS.l4 - LINKS.l6)
+    assert status == IKStatus.TOO_FAR and d == pytest.approx((L1 + L2) * 2.0)
+    # stretched along the horizontal: both arms level with the wrist, no bend
+    assert lower == pytest.approx(0.0, abs=1e-9) and upper == pytest.approx(0.0, abs=1e-9)
