@@ -17,6 +17,18 @@ Per robot, in its own view (u_self points from its TCP to the partner's): the sp
 ``A += (vp_A + Vc_A u) dt`` and ``B += (vp_B - Vc_B u) dt`` with u = (B - A) / l are the one rule
 ``self += (vp + Vc u_self) dt``; the heading of the line turns by the same angle in both views.
 
+Two forms of one rule, side by side in this module: the online form (:meth:`RobotGenerator.step`
+and :meth:`RobotGenerator.orient`, each robot in its own view, one cycle a call, any override) and
+the batch form :func:`run_batch` (a whole run at override 1, both views at once, the state in
+local variables), which :func:`planner.raw.generate_raw` runs. The batch form is not derived
+from the online one: through the online step the paper cell's generator loop takes about 1.5
+times as long (by CPU time, interleaved; the loop is most of ``generate_raw``), and a shared per-robot function costs a
+call per robot and cycle in the batch loop. So it is written out beside the step, each block
+marked with the part of the step it stands for, and the equality test is bit for bit (every row,
+the stopping cycle and the state left behind, :class:`RobotState`):
+tests/planner/test_generator_batch.py and test_generator_batch_views.py. A change to the rule is
+made in both, here, and those tests say whether they still agree.
+
 Online speed override (the paper's future work: generate online, within the limits):
 ``override`` scales the programmed speeds (not the corrector, which must keep the object's
 length). :meth:`CoordinatedGenerator.step` takes the override to use for this cycle, one for
@@ -52,6 +64,22 @@ class RobotMotion:
     speed: float
     gain: float
     integral_time: float
+
+
+@dataclass(frozen=True)
+class RobotState:
+    """One robot generator's state between two cycles, positions in ZA: TCP ``p`` (mm), the PI
+    corrector's integral ``i`` (mm s), the last unit vector ``u`` toward the partner, the TCP
+    line's heading now and at the start (rad, unwrapped), ``gamma`` (deg), ``dl`` (mm), ``at_goal``."""
+
+    p: tuple[float, float, float]
+    i: float
+    u: tuple[float, float, float]
+    heading: float
+    heading0: float
+    gamma: float
+    dl: float
+    at_goal: bool
 
 
 class RobotGenerator:
@@ -113,6 +141,16 @@ class RobotGenerator:
         self.gamma = self.motion.start_gamma + (self._heading - self._heading0) * _DEG
         self.at_goal = dist(p, self.motion.goal) < GOAL_REACHED_MM
 
+    def state(self) -> RobotState:
+        """The state between cycles (what :func:`run_batch` starts from)."""
+        return RobotState(self.p, self.i, self._u, self._heading, self._heading0, self.gamma, self.dl, self.at_goal)
+
+    def restore(self, state: RobotState) -> None:
+        """Continue from ``state`` (what :func:`run_batch` leaves): the next :meth:`step` is the
+        cycle after it."""
+        self.p, self.i, self._u, self._heading, self._heading0 = state.p, state.i, state.u, state.heading, state.heading0
+        self.gamma, self.dl, self.at_goal = state.gamma, state.dl, state.at_goal
+
     def copy(self) -> "RobotGenerator":
         clone = RobotGenerator.__new__(RobotGenerator)
         for name in RobotGenerator.__slots__:
@@ -162,6 +200,13 @@ class CoordinatedGenerator:
         self.gamma_a, self.gamma_b = ga.gamma, gb.gamma
         self.dl = dl = ga.dl
         self.done = ga.at_goal and gb.at_goal and abs(dl) < DISTANCE_SETTLED_MM
+
+    def restore(self, state_a: RobotState, state_b: RobotState, k: int) -> None:
+        """Continue from both robots' states after ``k`` cycles (what :func:`run_batch` leaves)."""
+        self.robot_a.restore(state_a)
+        self.robot_b.restore(state_b)
+        self.k, self.t = k, k * self.dt
+        self._sync()
 
     def copy(self) -> "CoordinatedGenerator":
         """An independent copy (the online governor steps one to look ahead)."""
@@ -236,7 +281,7 @@ def run_batch(gen: CoordinatedGenerator, steps: int, diverged: float, rows) -> b
     """Step ``gen`` up to ``steps`` cycles at override 1 (or until done), appending rows to ``rows``.
 
     The batch form of :meth:`CoordinatedGenerator.step` for a whole run: the same float
-    results, so the same rows bit for bit (tests/planner/test_raw_batch.py), with the state in
+    results, so the same rows bit for bit (tests/planner/test_generator_batch.py), with the state in
     local variables and the two robots' cycles written out inline. Each cycle appends
     ``(A xyz, gamma_a, B xyz, gamma_b, dl)`` in ZA to ``rows`` (an ``array('d')``).
     Returns True if it stopped because ``|dl|`` reached ``diverged`` (or NaN); that cycle's row is
@@ -256,24 +301,25 @@ def run_batch(gen: CoordinatedGenerator, steps: int, diverged: float, rows) -> b
     (a generator assembled by hand), the cycles are the online step itself.
     """
     ga, gb = gen.robot_a, gen.robot_b
-    if ga.l0 != gb.l0 or gb._u != tuple(-u for u in ga._u):
+    sa, sb = ga.state(), gb.state()
+    if ga.l0 != gb.l0 or sb.u != tuple(-u for u in sa.u):
         return _online_batch(gen, steps, diverged, rows)
     ma, mb = ga.motion, gb.motion
     dt = gen.dt
-    ax, ay, az = ga.p
-    bx, by, bz = gb.p
+    ax, ay, az = sa.p
+    bx, by, bz = sb.p
     l0 = ga.l0
-    ia, ib = ga.i, gb.i
-    ux, uy, uz = ga._u
-    ha, hb, ha0, hb0 = ga._heading, gb._heading, ga._heading0, gb._heading0
+    ia, ib = sa.i, sb.i
+    ux, uy, uz = sa.u
+    ha, hb, ha0, hb0 = sa.heading, sb.heading, sa.heading0, sb.heading0
     sga, sgb = ma.start_gamma, mb.start_gamma
     gain_a, gain_b, ti_a, ti_b = ma.gain, mb.gain, ma.integral_time, mb.integral_time
     gax, gay, gaz = goal_a = ma.goal
     gbx, gby, gbz = goal_b = mb.goal
     speed_a, speed_b = ma.speed * 1.0, mb.speed * 1.0  # as step() scales by override = 1.0
     reach_a, reach_b = speed_a * dt, speed_b * dt
-    gamma_a, gamma_b, dl = ga.gamma, gb.gamma, ga.dl
-    at_a, at_b = ga.at_goal, gb.at_goal
+    gamma_a, gamma_b, dl = sa.gamma, sb.gamma, sa.dl
+    at_a, at_b = sa.at_goal, sb.at_goal
     k, done = gen.k, gen.done
     near_sq = (GOAL_REACHED_MM * (1.0 - 1e-9)) ** 2  # surely within the goal threshold
     far_sq = (GOAL_REACHED_MM * (1.0 + 1e-9)) ** 2  # surely beyond it
@@ -298,9 +344,9 @@ def run_batch(gen: CoordinatedGenerator, steps: int, diverged: float, rows) -> b
         change = length - l0
         change_dt = change * dt
         ia = ia + change_dt
-        vc = gain_a * (change + ia / ti_a)
+        vc = gain_a * (change + ia / ti_a)  # PI on the distance change
         e = sqrt_(eax * eax + eay * eay + eaz * eaz)
-        if e > reach_a:
+        if e > reach_a:  # V^P, and p += (vp + vc u) dt
             f = speed_a / e
             ax, ay, az = ax + (eax * f + vc * ux) * dt, ay + (eay * f + vc * uy) * dt, az + (eaz * f + vc * uz) * dt
         else:
@@ -308,7 +354,7 @@ def run_batch(gen: CoordinatedGenerator, steps: int, diverged: float, rows) -> b
         ib = ib + change_dt
         vc = gain_b * (change + ib / ti_b)
         e = sqrt_(ebx * ebx + eby * eby + ebz * ebz)
-        if e > reach_b:
+        if e > reach_b:  # B's u is A's negated: p += (vp - vc u) dt
             f = speed_b / e
             bx, by, bz = bx + (ebx * f - vc * ux) * dt, by + (eby * f - vc * uy) * dt, bz + (ebz * f - vc * uz) * dt
         else:
@@ -339,13 +385,9 @@ def run_batch(gen: CoordinatedGenerator, steps: int, diverged: float, rows) -> b
             break
         extend((ax, ay, az, gamma_a, bx, by, bz, gamma_b, dl))
     rows.fromlist(buffer)
-    # write the state back: gen is as if stepped online k - gen.k times
-    ga.p, gb.p = (ax, ay, az), (bx, by, bz)
-    ga.i, gb.i, ga._u, gb._u = ia, ib, (ux, uy, uz), (-ux, -uy, -uz)
-    ga._heading, gb._heading, ga.gamma, gb.gamma = ha, hb, gamma_a, gamma_b
-    ga.dl, gb.dl, ga.at_goal, gb.at_goal = dl, dl, at_a, at_b
-    gen.k, gen.t = k, k * dt
-    gen._sync()
+    # gen as if stepped online k - gen.k times
+    gen.restore(RobotState((ax, ay, az), ia, (ux, uy, uz), ha, ha0, gamma_a, dl, at_a),
+                RobotState((bx, by, bz), ib, (-ux, -uy, -uz), hb, hb0, gamma_b, dl, at_b), k)
     return blew_up
 
 

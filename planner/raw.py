@@ -44,7 +44,7 @@ def generate_raw(cell: Cell, progress: Progress | None = None, *, online: bool =
     ``online=True`` runs :class:`OnlineStepper` cycle by cycle (IK and checks inside every
     cycle, as a controller would). The default runs the same generator steps, then the
     vectorised IK and the whole-program form of the same checker over the whole trajectory:
-    the same rows and violations (tests/planner/test_raw_batch.py), at a third of the cost.
+    the same rows and violations (tests/planner/test_generator_batch.py), at a third of the cost.
     """
     if online:
         return _raw_online(cell, progress)

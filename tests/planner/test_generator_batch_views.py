@@ -8,6 +8,7 @@ compared with the sign of every zero as well (np.signbit), not only by ==.
 """
 
 from array import array
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -58,8 +59,8 @@ def test_views_that_do_not_mirror_take_the_online_step():
     m = motions((0.0, 0.0, 0.0), (500.0, 100.0, 0.0), (300.0, 200.0, 50.0), (800.0, 300.0, 50.0))
     ref, gen = CoordinatedGenerator(*m, 0.002), CoordinatedGenerator(*m, 0.002)
     for g in (ref, gen):  # B's last direction a little off A's negated: no mirror any more
-        g.robot_b._u = (-0.9, -0.3, 0.1)
+        g.robot_b.restore(replace(g.robot_b.state(), u=(-0.9, -0.3, 0.1)))
     want = online(ref, 400)
     got = batch(gen, 400)
     assert same_bits(got, want) and len(want) == 400
-    assert gen.robot_b._u == ref.robot_b._u and gen.k == ref.k
+    assert gen.robot_b.state() == ref.robot_b.state() and gen.k == ref.k

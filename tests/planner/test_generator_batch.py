@@ -65,8 +65,7 @@ def assert_same(online, batch) -> None:
     for name in ("a", "b", "gamma_a", "gamma_b", "dl", "k", "t", "done"):
         assert getattr(gen_o, name) == getattr(gen_b, name), name
     for ro, rb in ((gen_o.robot_a, gen_b.robot_a), (gen_o.robot_b, gen_b.robot_b)):
-        for slot in ("p", "i", "_u", "_heading", "gamma", "dl", "at_goal"):
-            assert getattr(ro, slot) == getattr(rb, slot), slot
+        assert ro.state() == rb.state()  # every field of RobotState
 
 
 @pytest.fixture(scope="module")
