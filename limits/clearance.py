@@ -33,6 +33,11 @@ call costs microseconds however small its arrays; one row in numpy cost ~4 ms, i
 tens of microseconds). Both give min(true distance, horizon) of each pair, depending only on the
 row, so they agree to round-off (tested to 1e-9 mm on seeded random rows; on the rows tested
 they agree bit for bit, the formulas being written in the same order).
+The two stay side by side in this module rather than one derived from the other (a numpy call
+per row is what made the online form ~4 ms), and a change to a body, the broad phase or the part
+box is made to both here; tests/limits/test_clearance_scalar.py is their equality test. Where
+one expression serves floats and arrays alike it is written once: :func:`_motion_mm`, the
+motion bound of the online odometer and of the whole-program skip.
 """
 
 from __future__ import annotations

@@ -23,6 +23,15 @@ touch or overlap (then it is not a penetration depth).
   against the obstacle with :func:`segment_box`, and 12 edges of the obstacle against the part
   in the part's own frame, where the part is axis-aligned. It is 0 when they overlap (an edge of
   one then meets the other, or one holds the other).
+
+Two forms of each distance, side by side in this module: the vectorised ones above for whole
+programs and a ``*_scalar`` twin below for one pair in plain floats (the online clearance
+check, :class:`limits.clearance.RowDistances`). Neither is derived from the other: a numpy call
+costs microseconds however small its arrays, and the vectorised forms select with ``np.where``
+over a batch where the scalar ones branch and return early. Each twin is the same formulas in
+the same evaluation order, so a change to a distance is made to both here, and
+tests/limits/test_distances_scalar.py checks every twin against its vectorised form on seeded
+random bodies (to 1e-9 mm).
 """
 
 from __future__ import annotations
