@@ -36,8 +36,9 @@ they agree bit for bit, the formulas being written in the same order).
 The two stay side by side in this module rather than one derived from the other (a numpy call
 per row is what made the online form ~4 ms), and a change to a body, the broad phase or the part
 box is made to both here; tests/limits/test_clearance_scalar.py is their equality test. Where
-one expression serves floats and arrays alike it is written once: :func:`_motion_mm`, the
-motion bound of the online odometer and of the whole-program skip.
+one expression serves floats and arrays alike it is written once: :func:`_part_axes`, the part
+box's frame from the TCP-TCP vector, and :func:`_motion_mm`, the motion bound of the online
+odometer and of the whole-program skip.
 """
 
 from __future__ import annotations
@@ -287,21 +288,35 @@ class _PartFrame:
 def _part_frame(seg_a: np.ndarray, seg_b: np.ndarray, part: PartBox) -> _PartFrame:
     """The part box of each row from the TCPs (the flanges' ends, (K, 2, 3, N) segments) in ZA."""
     tcp_a, tcp_b = seg_a[-1, 1].T, seg_b[-1, 1].T  # (N, 3)
-    ux, uy, uz = (seg_b[-1, 1, i] - seg_a[-1, 1, i] for i in range(3))
-    length = np.sqrt(ux * ux + uy * uy + uz * uz)
-    scale = 1.0 / np.where(length > 0.0, length, 1.0)
-    ux, uy, uz = ux * scale, uy * scale, uz * scale
-    flat = np.sqrt(ux * ux + uy * uy)  # |z x u|: across = z x u, horizontal
-    vertical = flat < _VERTICAL_SINE  # a segment straight up: any horizontal direction is across it
-    inv = 1.0 / np.where(vertical, 1.0, flat)
-    wx, wy = np.where(vertical, 0.0, -uy * inv), np.where(vertical, 1.0, ux * inv)
+    length, along, across, third = _part_axes(*(seg_b[-1, 1, i] - seg_a[-1, 1, i] for i in range(3)),
+                                              where=np.where, sqrt=np.sqrt)
     axes = np.empty((len(length), 3, 3))
-    axes[:, 0, 0], axes[:, 0, 1], axes[:, 0, 2] = ux, uy, uz
-    axes[:, 1, 0], axes[:, 1, 1], axes[:, 1, 2] = wx, wy, 0.0
-    axes[:, 2, 0], axes[:, 2, 1], axes[:, 2, 2] = -uz * wy, uz * wx, ux * wy - uy * wx  # u x across
+    axes[:, 0, 0], axes[:, 0, 1], axes[:, 0, 2] = along
+    axes[:, 1, 0], axes[:, 1, 1], axes[:, 1, 2] = *across, 0.0
+    axes[:, 2, 0], axes[:, 2, 1], axes[:, 2, 2] = third
     half = np.empty((len(length), 3))
     half[:, 0], half[:, 1], half[:, 2] = length / 2.0, part.width_mm / 2.0, part.height_mm / 2.0
     return _PartFrame(0.5 * (tcp_a + tcp_b), axes, half)
+
+
+def _part_axes(ux, uy, uz, where, sqrt):
+    """The part box's frame from the TCP-TCP vector (ux, uy, uz) in mm, written once for both
+    forms: Python floats (``where`` picking one of two floats, ``math.sqrt``) or arrays
+    (``np.where``, ``np.sqrt``). Returns the length (mm) and the axes: along (the unit vector),
+    across (x, y: z x along, horizontal) and along x across."""
+    length = sqrt(ux * ux + uy * uy + uz * uz)
+    scale = 1.0 / where(length > 0.0, length, 1.0)
+    ux, uy, uz = ux * scale, uy * scale, uz * scale
+    flat = sqrt(ux * ux + uy * uy)  # |z x u|: across = z x u, horizontal
+    vertical = flat < _VERTICAL_SINE  # a segment straight up: any horizontal direction is across it
+    inv = 1.0 / where(vertical, 1.0, flat)
+    wx, wy = where(vertical, 0.0, -uy * inv), where(vertical, 1.0, ux * inv)
+    return length, (ux, uy, uz), (wx, wy), (-uz * wy, uz * wx, ux * wy - uy * wx)
+
+
+def _pick(condition: bool, if_true: float, if_false: float) -> float:
+    """``np.where`` for one float."""
+    return if_true if condition else if_false
 
 
 def part_corners(station: Station, joints_deg: np.ndarray) -> np.ndarray:
@@ -546,17 +561,9 @@ class RowDistances:
 
     def _part_frame(self, tcp_a: tuple, tcp_b: tuple) -> tuple:
         """The part box between the TCPs as :func:`_part_frame` builds it: centre, axes, half (mm)."""
-        ux, uy, uz = tcp_b[0] - tcp_a[0], tcp_b[1] - tcp_a[1], tcp_b[2] - tcp_a[2]
-        length = math.sqrt(ux * ux + uy * uy + uz * uz)
-        scale = 1.0 / (length if length > 0.0 else 1.0)
-        ux, uy, uz = ux * scale, uy * scale, uz * scale
-        flat = math.sqrt(ux * ux + uy * uy)
-        if flat < _VERTICAL_SINE:
-            wx, wy = 0.0, 1.0
-        else:
-            inv = 1.0 / flat
-            wx, wy = -uy * inv, ux * inv
-        axes = ((ux, uy, uz), (wx, wy, 0.0), (-uz * wy, uz * wx, ux * wy - uy * wx))
+        length, along, (wx, wy), third = _part_axes(tcp_b[0] - tcp_a[0], tcp_b[1] - tcp_a[1], tcp_b[2] - tcp_a[2],
+                                                    where=_pick, sqrt=math.sqrt)
+        axes = (along, (wx, wy, 0.0), third)
         centre = (0.5 * (tcp_a[0] + tcp_b[0]), 0.5 * (tcp_a[1] + tcp_b[1]), 0.5 * (tcp_a[2] + tcp_b[2]))
         half = (length / 2.0, self.part[0], self.part[1])
         reach = [abs(axes[0][i]) * half[0] + abs(axes[1][i]) * half[1] + abs(axes[2][i]) * half[2] for i in range(3)]

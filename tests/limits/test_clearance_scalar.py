@@ -6,11 +6,13 @@ row's distances must equal :func:`limits.clearance.station_distances`' to 1e-9 m
 stepper's findings the whole-program ones.
 """
 
+import math
+
 import numpy as np
 import pytest
 
-from coordmotion.limits.clearance import (ClearanceStepper, Obstacle, PartBox, RowDistances, Station, clearance_findings,
-                              station_distances)
+from coordmotion.limits.clearance import (ClearanceStepper, Obstacle, PartBox, RowDistances, Station, _part_axes, _pick,
+                              clearance_findings, station_distances)
 from coordmotion.limits.geometry import arm_segments
 from tests.station import paper_station_cell
 
@@ -130,3 +132,21 @@ def test_lean_stepper_skips_far_pairs_and_finds_the_same(crowded, seed):
     assert [(f.robot, f.against, f.t_first) for f in got] == [(f.robot, f.against, f.t_first) for f in whole.findings]
     np.testing.assert_allclose([f.peak_mm for f in got], [f.peak_mm for f in whole.findings], atol=1e-9)
     assert whole.findings and (measured < len(joints)).any()  # some pair was skipped on some rows
+
+
+def test_part_axes_one_definition_floats_and_arrays_alike():
+    vectors = [(3.0, -4.0, 12.0), (0.0, 0.0, 5.0), (0.0, 0.0, 0.0)] + [
+        tuple(v) for v in np.random.default_rng(3).normal(0.0, 500.0, (20, 3))]
+    # by hand: (3, -4, 12) has length 13; across = (z x u) / |z x u| = (4, 3) / 5; third = u x across
+    length, along, across, third = _part_axes(3.0, -4.0, 12.0, where=_pick, sqrt=math.sqrt)
+    assert length == 13.0 and across == pytest.approx((0.8, 0.6))
+    assert along == pytest.approx((3 / 13, -4 / 13, 12 / 13)) and third == pytest.approx((-7.2 / 13, 9.6 / 13, 5 / 13))
+    # straight up, and no segment at all: any horizontal direction is across, here +y
+    assert _part_axes(0.0, 0.0, 5.0, where=_pick, sqrt=math.sqrt)[2:] == ((0.0, 1.0), (-1.0, 0.0, 0.0))
+    assert _part_axes(0.0, 0.0, 0.0, where=_pick, sqrt=math.sqrt)[0] == 0.0
+    arrays = _part_axes(*np.array(vectors).T, where=np.where, sqrt=np.sqrt)
+    for n, v in enumerate(vectors):
+        floats = _part_axes(*v, where=_pick, sqrt=math.sqrt)
+        flat_f = [floats[0], *floats[1], *floats[2], *floats[3]]
+        flat_a = [arrays[0][n], *(c[n] for c in arrays[1]), *(c[n] for c in arrays[2]), *(c[n] for c in arrays[3])]
+        assert flat_f == [float(x) for x in flat_a]  # the same bits, not within a tolerance
