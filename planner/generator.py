@@ -68,13 +68,13 @@ class RobotMotion:
 
 @dataclass(frozen=True)
 class RobotState:
-    """One robot generator's state between two cycles, positions in ZA: TCP ``p`` (mm), the PI
-    corrector's integral ``i`` (mm s), the last unit vector ``u`` toward the partner, the TCP
+    """One robot generator's state between two cycles, positions in ZA: TCP ``p`` (mm), the last
+    unit vector ``u`` toward the partner, the PI corrector's integral ``i`` (mm s), the TCP
     line's heading now and at the start (rad, unwrapped), ``gamma`` (deg), ``dl`` (mm), ``at_goal``."""
 
     p: tuple[float, float, float]
-    i: float
     u: tuple[float, float, float]
+    i: float
     heading: float
     heading0: float
     gamma: float
@@ -143,7 +143,7 @@ class RobotGenerator:
 
     def state(self) -> RobotState:
         """The state between cycles (what :func:`run_batch` starts from)."""
-        return RobotState(self.p, self.i, self._u, self._heading, self._heading0, self.gamma, self.dl, self.at_goal)
+        return RobotState(self.p, self._u, self.i, self._heading, self._heading0, self.gamma, self.dl, self.at_goal)
 
     def restore(self, state: RobotState) -> None:
         """Continue from ``state`` (what :func:`run_batch` leaves): the next :meth:`step` is the
@@ -386,8 +386,8 @@ def run_batch(gen: CoordinatedGenerator, steps: int, diverged: float, rows) -> b
         extend((ax, ay, az, gamma_a, bx, by, bz, gamma_b, dl))
     rows.fromlist(buffer)
     # gen as if stepped online k - gen.k times
-    gen.restore(RobotState((ax, ay, az), ia, (ux, uy, uz), ha, ha0, gamma_a, dl, at_a),
-                RobotState((bx, by, bz), ib, (-ux, -uy, -uz), hb, hb0, gamma_b, dl, at_b), k)
+    gen.restore(RobotState((ax, ay, az), (ux, uy, uz), ia, ha, ha0, gamma_a, dl, at_a),
+                RobotState((bx, by, bz), (-ux, -uy, -uz), ib, hb, hb0, gamma_b, dl, at_b), k)
     return blew_up
 
 
