@@ -289,7 +289,7 @@ def _part_frame(seg_a: np.ndarray, seg_b: np.ndarray, part: PartBox) -> _PartFra
     """The part box of each row from the TCPs (the flanges' ends, (K, 2, 3, N) segments) in ZA."""
     tcp_a, tcp_b = seg_a[-1, 1].T, seg_b[-1, 1].T  # (N, 3)
     length, along, across, third = _part_axes(*(seg_b[-1, 1, i] - seg_a[-1, 1, i] for i in range(3)),
-                                              where=np.where, sqrt=np.sqrt)
+                                              np.where, np.sqrt)
     axes = np.empty((len(length), 3, 3))
     axes[:, 0, 0], axes[:, 0, 1], axes[:, 0, 2] = along
     axes[:, 1, 0], axes[:, 1, 1], axes[:, 1, 2] = *across, 0.0
@@ -562,13 +562,15 @@ class RowDistances:
     def _part_frame(self, tcp_a: tuple, tcp_b: tuple) -> tuple:
         """The part box between the TCPs as :func:`_part_frame` builds it: centre, axes, half (mm)."""
         length, along, (wx, wy), third = _part_axes(tcp_b[0] - tcp_a[0], tcp_b[1] - tcp_a[1], tcp_b[2] - tcp_a[2],
-                                                    where=_pick, sqrt=math.sqrt)
-        axes = (along, (wx, wy, 0.0), third)
-        centre = (0.5 * (tcp_a[0] + tcp_b[0]), 0.5 * (tcp_a[1] + tcp_b[1]), 0.5 * (tcp_a[2] + tcp_b[2]))
-        half = (length / 2.0, self.part[0], self.part[1])
-        reach = [abs(axes[0][i]) * half[0] + abs(axes[1][i]) * half[1] + abs(axes[2][i]) * half[2] for i in range(3)]
-        bounds = tuple(centre[i] - reach[i] for i in range(3)) + tuple(centre[i] + reach[i] for i in range(3))
-        return centre, axes, half, bounds
+                                                    _pick, math.sqrt)
+        cx, cy, cz = 0.5 * (tcp_a[0] + tcp_b[0]), 0.5 * (tcp_a[1] + tcp_b[1]), 0.5 * (tcp_a[2] + tcp_b[2])
+        h0, h1, h2 = length / 2.0, self.part[0], self.part[1]
+        # the half-sizes of its axis-aligned bounds, as _part_box sums them (the across axis has no z)
+        rx = abs(along[0]) * h0 + abs(wx) * h1 + abs(third[0]) * h2
+        ry = abs(along[1]) * h0 + abs(wy) * h1 + abs(third[1]) * h2
+        rz = abs(along[2]) * h0 + 0.0 * h1 + abs(third[2]) * h2
+        bounds = (cx - rx, cy - ry, cz - rz, cx + rx, cy + ry, cz + rz)
+        return (cx, cy, cz), (along, (wx, wy, 0.0), third), (h0, h1, h2), bounds
 
     def _part_box(self, part: tuple, box: tuple) -> float:
         centre, axes, half, bounds = part
