@@ -18,16 +18,16 @@ Per robot, in its own view (u_self points from its TCP to the partner's): the sp
 ``self += (vp + Vc u_self) dt``; the heading of the line turns by the same angle in both views.
 
 Two forms of one rule, side by side in this module: the online form (:meth:`RobotGenerator.step`
-and :meth:`RobotGenerator.orient`, each robot in its own view, one cycle a call, any override) and
-the batch form :func:`run_batch` (a whole run at override 1, both views at once, the state in
-local variables), which :func:`planner.raw.generate_raw` runs. The batch form is not derived
-from the online one: through the online step the paper cell's generator loop takes about 1.5
-times as long (by CPU time, interleaved; the loop is most of ``generate_raw``), and a shared per-robot function costs a
-call per robot and cycle in the batch loop. So it is written out beside the step, each block
-marked with the part of the step it stands for, and the equality test is bit for bit (every row,
-the stopping cycle and the state left behind, :class:`RobotState`):
-tests/planner/test_generator_batch.py and test_generator_batch_views.py. A change to the rule is
-made in both, here, and those tests say whether they still agree.
+and :meth:`RobotGenerator.orient`, each robot in its own view, one cycle a call, any override)
+and the batch form :func:`run_batch` (a whole run at override 1, both views at once, the state
+in local variables), which :func:`planner.raw.generate_raw` runs. The batch form is not derived
+from the online one: through the online step the paper cell's generator loop takes about twice
+as long (1.9x, median of 16 interleaved runs, CPU time; the loop is most of ``generate_raw``),
+and a shared per-robot function would cost a call per robot and cycle in the batch loop. So it
+is written out beside the step, each block marked with the part of the step it stands for, and
+the equality test is bit for bit (every row, the stopping cycle and the state left behind,
+:class:`RobotState`): tests/planner/test_generator_batch.py and test_generator_batch_views.py.
+A change to the rule is made in both, here, and those tests say whether they still agree.
 
 Online speed override (the paper's future work: generate online, within the limits):
 ``override`` scales the programmed speeds (not the corrector, which must keep the object's
@@ -148,7 +148,8 @@ class RobotGenerator:
     def restore(self, state: RobotState) -> None:
         """Continue from ``state`` (what :func:`run_batch` leaves): the next :meth:`step` is the
         cycle after it."""
-        self.p, self.i, self._u, self._heading, self._heading0 = state.p, state.i, state.u, state.heading, state.heading0
+        self.p, self._u, self.i = state.p, state.u, state.i
+        self._heading, self._heading0 = state.heading, state.heading0
         self.gamma, self.dl, self.at_goal = state.gamma, state.dl, state.at_goal
 
     def copy(self) -> "RobotGenerator":
