@@ -57,6 +57,16 @@ class IKStatus(IntEnum):
     SINGULAR = 3  # TCP on the JT1 axis: JT1 undefined
 
 
+#: The least wrist distance (mm) a too-near wrist is moved out to when the arm folds onto itself
+#: (l1 = l2): the law of cosines divides by it.
+_FOLDED_FLOOR_MM = 1e-9
+
+
+def wrist_reach_mm(links: Links) -> tuple[float, float]:
+    """The shoulder-wrist distances (mm) the arm reaches: |l1 - l2| folded, l1 + l2 stretched."""
+    return abs(links.l1 - links.l2), links.l1 + links.l2
+
+
 def fk(links: Links, joints_deg: np.ndarray) -> np.ndarray:
     """TCP pose in the base frame, shape (..., 4) [mm, mm, mm, deg], of joints (..., 4) [deg]."""
     q = np.radians(np.asarray(joints_deg, dtype=np.float64))
@@ -144,7 +154,7 @@ def _arm(links: Links, p: np.ndarray, q1: np.ndarray, joints: np.ndarray, status
     wrist_r -= links.l3 + links.l5  # eq. (6)
     wrist_z = z - (links.l4 - links.l6)  # eq. (7)
     d = np.sqrt(wrist_r * wrist_r + wrist_z * wrist_z)  # eq. (8)
-    d_min, d_max = abs(links.l1 - links.l2), links.l1 + links.l2
+    d_min, d_max = wrist_reach_mm(links)
     too_far, too_near = d > d_max, d < d_min
     clipped = too_far.any() or too_near.any()
     if clipped:
@@ -153,7 +163,7 @@ def _arm(links: Links, p: np.ndarray, q1: np.ndarray, joints: np.ndarray, status
     if singular.any():
         status[singular] = IKStatus.SINGULAR
     if clipped or d_min <= 0.0:
-        d_c = np.clip(d, max(d_min, 1e-9), d_max)
+        d_c = np.clip(d, max(d_min, _FOLDED_FLOOR_MM), d_max)
         scale = d_c / np.where(d > 0.0, d, 1.0)
         reach_r, reach_z = wrist_r * scale, wrist_z * scale  # the wrist moved onto the reach
         d_safe = np.where(d > 0.0, d, 1.0)
@@ -296,8 +306,8 @@ def arm_solver(links: Links, xp=math, cos_margin: float = 0.0):
     """
     l1, l3, l4, l5, l6 = links.l1, links.l3, links.l4, links.l5, links.l6
     l1_sq, l2_sq, two_l1 = l1 * l1, links.l2 * links.l2, 2.0 * l1
-    d_min, d_max = abs(l1 - links.l2), l1 + links.l2
-    d_floor = max(d_min, 1e-9)
+    d_min, d_max = wrist_reach_mm(links)
+    d_floor = max(d_min, _FOLDED_FLOOR_MM)
     cos_lo, cos_hi = -1.0 + cos_margin, 1.0 - cos_margin
     symbolic = xp is not math
     hypot = (lambda a, b: xp.sqrt(a * a + b * b)) if symbolic else math.hypot
