@@ -317,7 +317,8 @@ def arm_solver(links: Links, xp=math, cos_margin: float = 0.0):
         wrist_r = radius - l3 - l5  # eq. (6)
         wrist_z = z - l4 + l6  # eq. (7)
         d = hypot(wrist_r, wrist_z)  # eq. (8)
-        d_c, reach_r, reach_z, status = d, wrist_r, wrist_z, _OK  # the wrist, where the arm reaches it
+        d_c, status = d, _OK
+        reach_r, reach_z = wrist_r, wrist_z  # the wrist, where the arm reaches it
         if not symbolic and (d > d_max or d < d_min):  # (a NaN d is neither)
             d_c, status = (d_max, _TOO_FAR) if d > d_max else (d_floor, _TOO_NEAR)
             scale = d_c / d if d > 0.0 else 1.0
