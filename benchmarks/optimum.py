@@ -1,0 +1,149 @@
+"""Independent timing references for the evaluation (benchmarks/evaluate.py), from the spec alone.
+
+Nothing here imports the planner: the joints and TCPs come from the written CSVs, the TCPs in ZA
+by the spec's FK (tests/first_principles.py, which also holds the phase-plane optimum of a joint
+path, the one the cycle-time tests use), and the limits from the cell's TOML.
+
+- :func:`path_caps`: the contract's pace cap (docs/cell-format.md 1.1.2) at every program row,
+  each robot's max(programmed speed, raw speed at that point of the path). A row is placed on the
+  raw path by the nearest raw sample of the pair's placement (:func:`_placement`); a row farther than
+  ``ON_RAW_PATH_MM`` from every raw sample lies on a re-planned (bent) path, which has no raw speed
+  of its own: its cap is the programmed speed.
+- :func:`pace_use`: the largest TCP speed / cap over every row and both robots.
+- :func:`own_path_optimum`: the jerk-free phase-plane optimum of the program's own path (its
+  rows, by joint-space arc length) under the joint velocity and acceleration limits and those
+  caps; for programs whose path the repair bent away from the raw one.
+- :func:`rest_to_rest_s`: one joint's minimum rest-to-rest time over a distance under its
+  velocity, acceleration and jerk limits (the seven-phase profile, closed form and a bisection on
+  the peak velocity): with the jerk-free optimum, a rigorous lower bound of any jerk-limited
+  program between the same joint positions.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from tests.first_principles import base_to_task, fk_spec, phase_plane_optimum
+
+#: A program row farther than this from every raw sample (both TCPs, 6-D, mm) is off the raw
+#: path; the raw run's largest change of the TCP-TCP distance is added (the rigid-length repair
+#: moves each TCP by at most half of it along their line, so both by under all of it).
+ON_RAW_PATH_MM = 1.0
+
+
+def tcp_in_za(cell: dict, joints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """TCP A and TCP B (N, 3) in ZA from joint rows (N, 8), by the spec's FK."""
+    b_in_a = np.asarray(cell["frames"]["b_in_a"], dtype=float)
+    pa = base_to_task(cell["robots"]["A"]["task_frame"], fk_spec(joints[:, :4])[:, :3])
+    pb = base_to_task(cell["robots"]["B"]["task_frame"], fk_spec(joints[:, 4:8])[:, :3]) + b_in_a
+    return pa, pb
+
+
+def _sample_speeds(t: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """Speed at each sample (N,): the larger of its two neighbouring chords (mm/s)."""
+    chord = np.linalg.norm(np.diff(p, axis=0), axis=1) / np.diff(t)
+    if chord.size == 0:
+        return np.zeros(len(t))
+    return np.maximum(np.r_[chord[:1], chord], np.r_[chord, chord[-1:]])
+
+
+def _placement(pa: np.ndarray, pb: np.ndarray, l0: float) -> np.ndarray:
+    """Where the pair is (N, 6): the midpoint of the TCPs and the half-object, (B - A) scaled to
+    l0 / 2. The rigid-length repair moves the TCPs along their line, which changes neither the
+    direction nor (moved alike) the midpoint, so a repaired row finds its raw sample by it."""
+    d = pb - pa
+    return np.column_stack([0.5 * (pa + pb), 0.5 * l0 * d / np.linalg.norm(d, axis=1, keepdims=True)])
+
+
+def path_caps(cell: dict, raw: np.ndarray, program: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each robot's pace cap (mm/s) at every program row (N, 2), and whether the row lies on the
+    raw path (N,) bool. ``raw`` and ``program`` are CSV rows (t, 8 joints, ...)."""
+    ra, rb = tcp_in_za(cell, raw[:, 1:9])
+    pa, pb = tcp_in_za(cell, program[:, 1:9])
+    l0 = float(np.linalg.norm(rb[0] - ra[0]))
+    tree = cKDTree(_placement(ra, rb, l0))
+    dist, idx = tree.query(_placement(pa, pb, l0))
+    on_raw = dist <= ON_RAW_PATH_MM + float(np.abs(np.linalg.norm(rb - ra, axis=1) - l0).max())
+    caps = []
+    for name, p in (("A", ra), ("B", rb)):
+        programmed = float(cell["robots"][name]["speed"])
+        raw_speed = _sample_speeds(raw[:, 0], p)[idx]
+        caps.append(np.where(on_raw, np.maximum(programmed, raw_speed), programmed))
+    return np.column_stack(caps), on_raw
+
+
+def pace_use(cell: dict, program: np.ndarray, caps: np.ndarray) -> tuple[float, float]:
+    """Largest TCP speed / cap over the program's rows and both robots, and the time (s) of that
+    row. A row's speed is the chord from the row before at the sample time; its cap the larger of
+    both rows' caps (the chord spans both)."""
+    pa, pb = tcp_in_za(cell, program[:, 1:9])
+    t = program[:, 0]
+    worst, at = 0.0, 0.0
+    for k, p in enumerate((pa, pb)):
+        if len(t) < 2:
+            break
+        speed = np.linalg.norm(np.diff(p, axis=0), axis=1) / np.diff(t)
+        cap = np.maximum(caps[1:, k], caps[:-1, k])
+        use = speed / cap
+        i = int(np.argmax(use))
+        if use[i] > worst:
+            worst, at = float(use[i]), float(t[i + 1])
+    return worst, at
+
+
+def moving_rows(joints: np.ndarray, eps_deg: float = 1e-9) -> np.ndarray:
+    """Indices of the rows that move (the first row, then each row that differs from the last
+    kept one by more than ``eps_deg`` in joint space): a path parameter must increase."""
+    keep = [0]
+    for i in range(1, len(joints)):
+        if np.abs(joints[i] - joints[keep[-1]]).max() > eps_deg:
+            keep.append(i)
+    return np.asarray(keep)
+
+
+def joint_arc_length(joints: np.ndarray) -> np.ndarray:
+    return np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(joints, axis=0), axis=1))]
+
+
+def own_path_optimum(cell: dict, program: np.ndarray, caps: np.ndarray, velocity: np.ndarray,
+                     acceleration: np.ndarray) -> float:
+    """Jerk-free phase-plane optimum (s) of the program's own joint path, rest to rest."""
+    keep = moving_rows(program[:, 1:9])
+    if keep.size < 3:
+        return 0.0
+    q = program[keep, 1:9]
+    s = joint_arc_length(q)
+    pa, pb = tcp_in_za(cell, q)
+    pace = np.full(len(s), np.inf)
+    for k, p in enumerate((pa, pb)):
+        per_s = _sample_speeds(s, p)  # |dp/ds|, mm per deg of joint arc
+        with np.errstate(divide="ignore"):
+            pace = np.minimum(pace, np.where(per_s > 0, caps[keep, k] / per_s, np.inf))
+    return phase_plane_optimum(q, s, velocity, acceleration, pace)
+
+
+def rest_to_rest_s(distance: float, velocity: float, acceleration: float, jerk: float) -> float:
+    """Least time (s) to move one joint ``distance`` from rest to rest under |v| <= velocity,
+    |a| <= acceleration, |j| <= jerk (continuous time; ``jerk`` inf: the trapezoid)."""
+    d = abs(float(distance))
+    if d == 0.0:
+        return 0.0
+
+    def ramp_s(peak: float) -> float:
+        """Time from rest to ``peak`` velocity and the distance it covers is peak * ramp_s / 2."""
+        if math.isinf(jerk):
+            return peak / acceleration
+        if peak >= acceleration ** 2 / jerk:
+            return peak / acceleration + acceleration / jerk
+        return 2.0 * math.sqrt(peak / jerk)
+
+    if d >= velocity * ramp_s(velocity):  # cruises at the velocity limit
+        return ramp_s(velocity) + d / velocity
+    low, high = 0.0, velocity
+    for _ in range(200):
+        mid = 0.5 * (low + high)
+        low, high = (mid, high) if mid * ramp_s(mid) < d else (low, mid)
+    return 2.0 * ramp_s(high)
