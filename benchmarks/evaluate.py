@@ -85,6 +85,34 @@ class EvalTask:
                 "exit3": False, "message": message}
 
 
+@dataclass(frozen=True)
+class RemeasureTask:
+    """An already planned cell measured again from its files (the plan's and online figures kept)."""
+
+    task: EvalTask
+
+    @property
+    def index(self) -> int:
+        return self.task.index
+
+    def run(self) -> dict:
+        t = self.task
+        old = json.loads((Path(t.out) / "rows" / f"{t.name}.json").read_text())
+        kept = {k: old[k] for k in ("name", "family", "seed", "exit3", "verdict", "message", "plan_s")
+                if k in old}
+        kept.update({k: v for k, v in old.items() if k.startswith("online")})
+        try:
+            return measure(t, Path(t.out) / "cells" / t.name, kept)
+        except Exception as exc:
+            return {**kept, "verdict": "error", "message": f"evaluation failed: {type(exc).__name__}: {exc}"}
+
+    def died(self, exit_code) -> dict:
+        return self.task.died(exit_code)
+
+    def timed_out(self, seconds: float) -> dict:
+        return self.task.timed_out(seconds)
+
+
 def _limits(cell: dict) -> dict:
     from tests.first_principles import limits_of
 
@@ -167,6 +195,7 @@ def measure(task: EvalTask, folder: Path, row: dict) -> dict:
     row["report_ratio"] = costs[-1]["ratio_to_optimal"] if costs else None
     row["ratio"] = duration / optimum if optimum > 0 else None
     if np.isfinite(limits["jerk"]).any():
+        row.pop("ratio", None)  # a jerk cell's reference is the jerk one
         moves = np.abs(program[-1, 1:9] - program[0, 1:9])
         per_joint = [rest_to_rest_s(d, limits["velocity"][c], limits["acceleration"][c], limits["jerk"][c])
                      for c, d in enumerate(moves)]
@@ -179,7 +208,7 @@ def measure(task: EvalTask, folder: Path, row: dict) -> dict:
             ref = jerk_reference(data, program, caps, limits)
             row.update(nlp_s=ref.duration_s, nlp_raw_s=ref.nlp_duration_s, nlp_slow_down=ref.slow_down,
                        nlp_status=ref.status, nlp_cpu_s=round(time.perf_counter() - t, 3),
-                       ratio_nlp=duration / ref.duration_s)
+                       ratio_nlp=duration / ref.duration_s if ref.duration_s > 0 else None)
     return row
 
 
@@ -233,7 +262,23 @@ def summarise(rows: list[dict], seed: int, per_family: int) -> dict:
             "online_ratio": _stats(r.get("online_ratio") for r in go) if family in ONLINE_FAMILIES else None,
             "online_unfinished": sum(r.get("online_done") is False for r in go),
         }
-    return {"seed": seed, "per_family": per_family, "families": families,
+    go = [r for r in rows if r["verdict"] == "go"]
+    jerk_free = [r for r in go if not r["family"].startswith("jerk")]
+    jerky = [r for r in go if r["family"].startswith("jerk")]
+    pooled = {
+        "cells": len(rows), "go": len(go), "no_go": sum(r["verdict"] == "no-go" for r in rows),
+        "error": sum(r["verdict"] == "error" for r in rows), "exit3": sum(r["exit3"] for r in rows),
+        "first_principles_failures": sum(bool(r.get("first_principles")) for r in go),
+        "ratio_jerk_free": _stats(r.get("ratio") for r in jerk_free),
+        "ratio_jerk_lower_bound": _stats(r.get("ratio_lower_bound") for r in jerky),
+        "ratio_jerk_nlp": _stats(r.get("ratio_nlp") for r in jerky),
+        "pace_use_max": max((r["pace_use"] for r in go), default=None),
+        "pace_use_over_1_002": sum(r["pace_use"] > 1.002 for r in go),
+        "online_ratio": _stats(r.get("online_ratio") for r in go if r["family"] in ONLINE_FAMILIES),
+        "online_over_1_3": sum((r.get("online_ratio") or 0) > 1.3 for r in go),
+        "report_ratio_null": sum(r.get("report_ratio") is None for r in go),
+    }
+    return {"seed": seed, "per_family": per_family, "families": families, "pooled": pooled,
             "errors": [{"name": r["name"], "message": r.get("message", "")} for r in rows if r["verdict"] == "error"]}
 
 
@@ -268,6 +313,22 @@ def markdown(summary: dict, machine_note: str = "") -> str:
     return "\n".join(lines) + "\n"
 
 
+def headline(summary: dict) -> str:
+    """One table row for the seed, pooled over the families (the README's performance table)."""
+    p = summary["pooled"]
+    return " | ".join([
+        f"| {summary['seed']}", str(summary["per_family"]), f"{p['go']} / {p['no_go']} / {p['error']}", str(p["exit3"]),
+        str(p["first_principles_failures"]), _triple(p["ratio_jerk_free"]), _triple(p["ratio_jerk_lower_bound"]),
+        _triple(p["ratio_jerk_nlp"]),
+        "-" if p["pace_use_max"] is None else f"{p['pace_use_max']:.3f} ({p['pace_use_over_1_002']} over 1.002)",
+        _triple(p["online_ratio"]) + f" ({p['online_over_1_3']} over 1.3)", str(p["report_ratio_null"])]) + " |"
+
+
+HEADLINE_HEADER = ("| seed | per family | go / no-go / error | exit 3 | re-check fails | jerk-free program / optimum "
+                   "p50 / p90 / max | jerk: program / lower bound | jerk: program / NLP timing | pace-cap use max "
+                   "| online / offline (plain, brisk) | report ratio null |\n|---|---|---|---|---|---|---|---|---|---|---|")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seed", type=int, required=True)
@@ -277,6 +338,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--timeout", type=float, default=900.0, help="seconds per cell before it is an error")
     parser.add_argument("--families", nargs="*", default=list(FAMILIES), choices=FAMILIES)
     parser.add_argument("--no-nlp", action="store_true", help="skip the jerk NLP reference")
+    parser.add_argument("--nlp-first", type=int, default=None, metavar="K",
+                        help="the jerk NLP reference only for the first K cells of each jerk family")
+    parser.add_argument("--remeasure", action="store_true",
+                        help="re-measure the cells already planned in DIR (their files; no new plan, "
+                             "the online figures kept)")
     parser.add_argument("--no-online", action="store_true", help="skip the governed online runs")
     args = parser.parse_args(argv)
     from planner.sweep.engines import run_tasks
@@ -285,13 +351,19 @@ def main(argv: list[str] | None = None) -> int:
     (out / "rows").mkdir(parents=True, exist_ok=True)
     cells = corpus(args.seed, args.per_family, tuple(args.families))
     rows: list[dict] = []
-    todo = []
+    todo, again = [], []
     for i, c in enumerate(cells):
         done = out / "rows" / f"{c.name}.json"
-        if done.exists():
-            rows.append(json.loads(done.read_text()))
+        nlp = not args.no_nlp and (args.nlp_first is None or c.index < args.nlp_first)
+        task = EvalTask(i, c.seed, c.family, c.name, c.text, str(out), nlp, not args.no_online)
+        if not done.exists():
+            todo.append(task)
+        elif args.remeasure and json.loads(done.read_text())["verdict"] in ("go", "no-go"):
+            again.append(task)
         else:
-            todo.append(EvalTask(i, c.seed, c.family, c.name, c.text, str(out), not args.no_nlp, not args.no_online))
+            rows.append(json.loads(done.read_text()))
+    if again:
+        todo += [RemeasureTask(t) for t in again]
     print(f"seed {args.seed}: {len(cells)} cells ({args.per_family} per family), {len(rows)} already done, "
           f"{len(todo)} to plan on {args.workers} worker(s); results in {out}", flush=True)
     started = time.monotonic()
@@ -314,7 +386,7 @@ def main(argv: list[str] | None = None) -> int:
     summary = summarise(rows, args.seed, args.per_family)
     summary["rows"] = sorted(rows, key=lambda r: r["name"])
     (out / f"evaluation-s{args.seed}.json").write_text(json.dumps(summary, indent=1, default=float))
-    text = markdown(summary)
+    text = markdown(summary) + "\n" + HEADLINE_HEADER + "\n" + headline(summary) + "\n"
     (out / f"evaluation-s{args.seed}.md").write_text(text)
     print(text)
     return 0

@@ -24,18 +24,23 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import make_interp_spline
+from scipy.interpolate import CubicSpline, make_interp_spline
 
 from benchmarks.optimum import joint_arc_length, moving_rows, tcp_in_za
 
 PATH_KNOTS = 1000
-TIME_NODES = 200
+#: Most time nodes of the NLP; a program shorter than this many periods gets one node a period.
+TIME_NODES = 4000
 NLP_SHARE = 0.97
-IPOPT_MAX_S = 120.0
+IPOPT_MAX_S = 40.0
+EXTEND_KNOTS = 20
+DEBUG = False
 REST_ROWS = 3
 #: The verification's local slow-down is smoothed over this much of the timing (s).
 WARP_SMOOTH_S = 0.03
 WARP_ROUNDS = 12
+#: A path with more cusps than this is not timed (nan).
+MAX_PIECES = 40
 
 
 @dataclass(frozen=True)
@@ -54,16 +59,53 @@ def _fd(rows: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]
 
 
 def jerk_reference(cell: dict, program: np.ndarray, caps: np.ndarray, limits: dict) -> JerkReference:
-    """``limits``: velocity, acceleration, jerk arrays (8,) (jerk inf where none is set)."""
+    """``limits``: velocity, acceleration, jerk arrays (8,) (jerk inf where none is set).
+
+    Where the program's path turns back on itself (consecutive joint steps pointing apart: the
+    corrector's settling wiggles, a full stop and return) the path has a cusp that no timing
+    passes without stopping; the path is cut there and each piece timed rest to rest, the
+    durations summed (``status`` then lists how many pieces)."""
+    keep = moving_rows(program[:, 1:9])
+    steps = np.diff(program[keep, 1:9], axis=0)
+    turns = np.flatnonzero(np.einsum("ij,ij->i", steps[:-1], steps[1:]) < 0.0) + 1  # in keep
+    cuts = np.r_[0, keep[turns], len(program) - 1]
+    cuts = np.unique(cuts)
+    pieces = [(a, b) for a, b in zip(cuts[:-1], cuts[1:]) if b > a]
+    if len(pieces) > MAX_PIECES:
+        return JerkReference(math.nan, math.nan, math.nan, f"{len(pieces)} pieces (over {MAX_PIECES}): not timed")
+    total = nlp_total = 0.0
+    statuses = []
+    for a, b in pieces:
+        ref = _piece_reference(cell, program[a:b + 1], caps[a:b + 1], limits)
+        total += ref.duration_s
+        nlp_total += ref.nlp_duration_s
+        statuses.append(ref.status)
+    status = statuses[0] if len(set(statuses)) == 1 else ",".join(sorted(set(statuses)))
+    if len(pieces) > 1:
+        status += f" ({len(pieces)} pieces)"
+    return JerkReference(total, nlp_total, total / nlp_total if nlp_total > 0 else math.nan, status)
+
+
+def _piece_reference(cell: dict, program: np.ndarray, caps: np.ndarray, limits: dict) -> JerkReference:
+    """One piece of the path without a cusp, rest to rest."""
     import casadi as ca
 
     dt = float(cell.get("sample_time", 0.001))
     keep = moving_rows(program[:, 1:9])
+    if keep.size < 4:  # a few rows: the rows themselves, one per period (not worth an NLP)
+        return JerkReference(len(program) * dt, len(program) * dt, 1.0, "tiny")
     q_rows = program[keep, 1:9]
     s_rows = joint_arc_length(q_rows)
     s_rows = s_rows / s_rows[-1]
-    grid = np.linspace(0.0, 1.0, min(PATH_KNOTS, max(8, len(s_rows))))
-    q_knots = np.column_stack([np.interp(grid, s_rows, q_rows[:, j]) for j in range(8)])
+    inner = np.linspace(0.0, 1.0, min(PATH_KNOTS, max(8, len(s_rows))))
+    q_knots = np.column_stack([np.interp(inner, s_rows, q_rows[:, j]) for j in range(8)])
+    # continued straight past both ends (casadi's B-spline is 0 outside its grid): a timing
+    # spline that dips a hair below s = 0 or over 1 stays smooth
+    step = inner[1] - inner[0]
+    ext = np.arange(1, EXTEND_KNOTS + 1)[:, None] * step
+    grid = np.r_[-ext[::-1, 0], inner, 1.0 + ext[:, 0]]
+    q_knots = np.vstack([q_knots[0] - ext[::-1] * (q_knots[1] - q_knots[0]) / step, q_knots,
+                         q_knots[-1] + ext * (q_knots[-1] - q_knots[-2]) / step])
     pa, pb = tcp_in_za(cell, q_knots)
     cap_knots = np.column_stack([np.interp(grid, s_rows, caps[keep, k]) for k in range(2)])
     path = ca.interpolant("q", "bspline", [grid], q_knots.ravel())  # values: point by point
@@ -71,10 +113,11 @@ def jerk_reference(cell: dict, program: np.ndarray, caps: np.ndarray, limits: di
     cap = ca.interpolant("cap", "linear", [grid], cap_knots.ravel())
 
     vel, acc, jerk = (np.asarray(limits[k], dtype=float) for k in ("velocity", "acceleration", "jerk"))
-    duration0 = float(program[-1, 0])
-    n = TIME_NODES
-    s_prog = np.interp(program[:, 0], program[keep, 0], s_rows)  # the program's own timing
-    s0 = np.interp(np.linspace(0.0, duration0, n + 1), program[:, 0], s_prog)
+    duration0 = float(program[-1, 0] - program[0, 0])
+    n = int(min(TIME_NODES, max(20, math.ceil(duration0 / dt))))
+    t_rows = program[:, 0] - program[0, 0]
+    s_prog = np.interp(t_rows, t_rows[keep], s_rows)  # the program's own timing
+    s0 = np.interp(np.linspace(0.0, duration0, n + 1), t_rows, s_prog)
 
     opti = ca.Opti()
     s_inner = opti.variable(n - 1)
@@ -106,7 +149,7 @@ def jerk_reference(cell: dict, program: np.ndarray, caps: np.ndarray, limits: di
     opti.set_initial(s_inner, s0[1:-1])
     opti.set_initial(h, duration0 / n)
     opti.minimize(n * h)
-    opti.solver("ipopt", {"print_time": False}, {"print_level": 0, "max_iter": 500, "tol": 1e-7,
+    opti.solver("ipopt", {"print_time": False}, {"print_level": 0, "max_iter": 300, "tol": 1e-7,
                                                   "max_cpu_time": IPOPT_MAX_S, "sb": "yes",
                                                   "hessian_approximation": "limited-memory"})
     try:
@@ -117,11 +160,12 @@ def jerk_reference(cell: dict, program: np.ndarray, caps: np.ndarray, limits: di
         status = str(opti.stats().get("return_status", "failed"))
     s_sol = np.clip(np.maximum.accumulate(s_sol), 0.0, 1.0)
     nlp_duration = n * h_sol
-    slow, duration = _verified(cell, s_sol, nlp_duration, path, caps_fn=cap, limits=(vel, acc, jerk), dt=dt)
+    slow, duration = _verified(cell, s_sol, nlp_duration, path, caps_fn=cap, limits=(vel, acc, jerk), dt=dt,
+                               grid_ends=(grid[0], grid[-1]))
     return JerkReference(duration, nlp_duration, slow, status)
 
 
-def _verified(cell, s_nodes, duration, path, caps_fn, limits, dt) -> tuple[float, float]:
+def _verified(cell, s_nodes, duration, path, caps_fn, limits, dt, grid_ends) -> tuple[float, float]:
     """Slow the NLP's timing down where it breaks a limit at dt, until none is broken; returns
     (the overall slow-down, the verified duration in s).
 
@@ -143,8 +187,9 @@ def _verified(cell, s_nodes, duration, path, caps_fn, limits, dt) -> tuple[float
     for round_ in range(WARP_ROUNDS + 40):
         tau = np.r_[0.0, np.cumsum(0.5 * (rate[1:] + rate[:-1]) * du)] * uniform
         rows = max(2, int(math.ceil(tau[-1] / dt)) + 1)
-        u_rows = np.interp(np.linspace(0.0, tau[-1], rows), tau, u)
-        s = np.clip(spline(u_rows), 0.0, 1.0)
+        # u(tau) as a C2 cubic: linear pieces would put kinks (jerk spikes) at every u sample
+        u_rows = CubicSpline(tau, u)(np.linspace(0.0, tau[-1], rows)) if round_ else np.linspace(0.0, duration, rows)
+        s = np.clip(spline(u_rows), grid_ends[0], grid_ends[1])
         q = np.asarray(path(s.reshape(1, -1))).reshape(8, -1).T
         v, a, j = _fd(q, dt)
         use_rows = np.maximum.reduce([
@@ -156,6 +201,11 @@ def _verified(cell, s_nodes, duration, path, caps_fn, limits, dt) -> tuple[float
             speed = np.r_[0.0, np.linalg.norm(np.diff(pos, axis=0), axis=1) / dt]
             use_rows = np.maximum(use_rows, speed / np.maximum(cap, np.r_[cap[:1], cap[:-1]])[:, k])
         worst = float(use_rows.max())
+        if DEBUG:
+            i = int(np.argmax(use_rows))
+            print("round", round_, "worst", worst, "at row", i, "of", rows, "s", s[max(0, i - 3):i + 4],
+                  "v", _per_row(np.abs(v) / vel, rows)[i], "a", _per_row(np.abs(a) / acc, rows)[i],
+                  "j", _per_row(np.abs(j) / jerk, rows)[i])
         if worst <= 1.0 + 1e-9:
             return (rows - 1) * dt / duration, (rows - 1) * dt
         if round_ < WARP_ROUNDS:

@@ -32,6 +32,8 @@ from tests.first_principles import base_to_task, fk_spec, phase_plane_optimum
 #: path; the raw run's largest change of the TCP-TCP distance is added (the rigid-length repair
 #: moves each TCP by at most half of it along their line, so both by under all of it).
 ON_RAW_PATH_MM = 1.0
+#: Most samples of a program's path in :func:`own_path_optimum`.
+MAX_PATH_SAMPLES = 40000
 
 
 def tcp_in_za(cell: dict, joints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -110,18 +112,27 @@ def joint_arc_length(joints: np.ndarray) -> np.ndarray:
 
 def own_path_optimum(cell: dict, program: np.ndarray, caps: np.ndarray, velocity: np.ndarray,
                      acceleration: np.ndarray) -> float:
-    """Jerk-free phase-plane optimum (s) of the program's own joint path, rest to rest."""
+    """Jerk-free phase-plane optimum (s) of the program's own joint path, rest to rest.
+
+    The path is the program's moving rows by joint-space arc length, resampled (linearly) at one
+    spacing, the median row spacing (at most ``MAX_PATH_SAMPLES`` samples): the phase plane's
+    second differences on rows a hair apart (a program creeping from rest) are noise, not
+    curvature."""
     keep = moving_rows(program[:, 1:9])
     if keep.size < 3:
         return 0.0
-    q = program[keep, 1:9]
-    s = joint_arc_length(q)
+    q_rows = program[keep, 1:9]
+    s_rows = joint_arc_length(q_rows)
+    step = max(float(np.median(np.diff(s_rows))), s_rows[-1] / MAX_PATH_SAMPLES)
+    s = np.linspace(0.0, s_rows[-1], max(3, int(math.ceil(s_rows[-1] / step)) + 1))
+    q = np.column_stack([np.interp(s, s_rows, q_rows[:, j]) for j in range(8)])
+    cap = np.column_stack([np.interp(s, s_rows, caps[keep, k]) for k in range(2)])
     pa, pb = tcp_in_za(cell, q)
     pace = np.full(len(s), np.inf)
     for k, p in enumerate((pa, pb)):
         per_s = _sample_speeds(s, p)  # |dp/ds|, mm per deg of joint arc
         with np.errstate(divide="ignore"):
-            pace = np.minimum(pace, np.where(per_s > 0, caps[keep, k] / per_s, np.inf))
+            pace = np.minimum(pace, np.where(per_s > 0, cap[:, k] / per_s, np.inf))
     return phase_plane_optimum(q, s, velocity, acceleration, pace)
 
 

@@ -71,3 +71,19 @@ def test_the_rest_to_rest_bound_by_hand():
     # all three: v 10, a 100, j 1000: ramp to 10 in 0.1 + 0.1 s covers 10 * 0.2 = 2 deg both ways
     assert math.isclose(rest_to_rest_s(12.0, 10.0, 100.0, 1000.0), 0.2 + 1.2)
     assert np.isclose(rest_to_rest_s(-12.0, 10.0, 100.0, 1000.0), 1.4)
+
+
+def test_the_evaluation_of_a_tiny_cell(tmp_path):
+    # one cell end to end through benchmarks/evaluate.py's per-cell work, in this process: both
+    # robots 30 mm along x at 100 mm/s; the program is the raw straight line re-timed, so it is a
+    # go, meets its re-check, stays at its programmed speed and is at its own optimum
+    from benchmarks.evaluate import EvalTask, evaluate_cell
+    from tests.helpers import tiny_cell_text
+
+    task = EvalTask(0, 0, "plain-2ms", "tiny", tiny_cell_text(), str(tmp_path), nlp=False, online=False)
+    row = evaluate_cell(task)
+    assert row["verdict"] == "go" and row["first_principles"] == [], row
+    assert row["off_raw_path_share"] == 0.0
+    assert 0.99 <= row["pace_use"] <= 1.002  # at its programmed speed most of the way
+    # 30 mm at 100 mm/s is 0.3 s at the cap, plus what the 400 deg/s^2 limits add at both ends
+    assert 0.3 < row["optimum_s"] <= row["duration_s"] <= 1.02 * row["optimum_s"]
