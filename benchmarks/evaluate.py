@@ -102,7 +102,10 @@ class RemeasureTask:
                 if k in old}
         kept.update({k: v for k, v in old.items() if k.startswith("online")})
         try:
-            return measure(t, Path(t.out) / "cells" / t.name, kept)
+            row = measure(t, Path(t.out) / "cells" / t.name, kept)
+            if not t.nlp:  # an NLP timing measured before is kept (it costs minutes)
+                row.update({k: v for k, v in old.items() if k.startswith("nlp") or k == "ratio_nlp"})
+            return row
         except Exception as exc:
             return {**kept, "verdict": "error", "message": f"evaluation failed: {type(exc).__name__}: {exc}"}
 
@@ -298,18 +301,21 @@ def markdown(summary: dict, machine_note: str = "") -> str:
              "| report ratio null | online / offline p50 / p90 / max |" % seed,
              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for family, f in summary["families"].items():
-        ratio = f["ratio_nlp"] if family.startswith("jerk") else f["ratio"]
+        jerk = family.startswith("jerk")
+        ratio = f["ratio_nlp"] if jerk else f["ratio"]
+        shown = _triple(ratio) + (f" (NLP on {ratio['n']})" if jerk and ratio else "")
         online = _triple(f["online_ratio"])
         if f["online_unfinished"]:
             online += f" ({f['online_unfinished']} stopped at {ONLINE_GIVE_UP:g}x)"
         rep = f["report_optimum_over_independent"]
         lines.append(" | ".join([
             f"| {family}", str(f["go"]), str(f["no_go"]), str(f["error"]), str(f["exit3"]),
-            str(f["first_principles_failures"]), _triple(ratio), _triple(f["ratio_lower_bound"]),
+            str(f["first_principles_failures"]), shown, _triple(f["ratio_lower_bound"]),
             "-" if f["pace_use_max"] is None else f"{f['pace_use_max']:.3f}",
             "-" if not rep else f"{rep['p50']:.3f} / {rep['max']:.3f}", str(f["report_ratio_null"]), online]) + " |")
-    lines += ["", "Reference: jerk-free families, the independent phase-plane optimum; jerk families, the verified "
-              "casadi/ipopt near-optimal jerk-limited timing of the program's own path."]
+    lines += ["", "Reference: jerk-free families, the independent phase-plane optimum of the program's own path; "
+              "jerk families, the verified casadi/ipopt jerk-limited timing of the program's own path (a timing "
+              "that exists, not an optimum: under 1 where the planner's is better), on the cells it was run on."]
     return "\n".join(lines) + "\n"
 
 
@@ -319,7 +325,7 @@ def headline(summary: dict) -> str:
     return " | ".join([
         f"| {summary['seed']}", str(summary["per_family"]), f"{p['go']} / {p['no_go']} / {p['error']}", str(p["exit3"]),
         str(p["first_principles_failures"]), _triple(p["ratio_jerk_free"]), _triple(p["ratio_jerk_lower_bound"]),
-        _triple(p["ratio_jerk_nlp"]),
+        _triple(p["ratio_jerk_nlp"]) + (f" (on {p['ratio_jerk_nlp']['n']})" if p["ratio_jerk_nlp"] else ""),
         "-" if p["pace_use_max"] is None else f"{p['pace_use_max']:.3f} ({p['pace_use_over_1_002']} over 1.002)",
         _triple(p["online_ratio"]) + f" ({p['online_over_1_3']} over 1.3)", str(p["report_ratio_null"])]) + " |"
 

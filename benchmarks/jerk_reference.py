@@ -2,20 +2,29 @@
 use: a casadi/ipopt NLP in time, verified at the cell's period by finite differences.
 
 The path is the written program's joints (its moving rows, by joint-space arc length s, resampled
-to ``PATH_KNOTS`` knots and made a C2 cubic B-spline q(s) and TCP path p(s) by casadi). The NLP:
-K + 1 time nodes at one free step h (K = ``TIME_NODES``), the path parameter s_i at each
+to ``PATH_KNOTS`` knots and made a C2 cubic B-spline q(s) and TCP path p(s) by casadi, continued
+straight past both ends). Where it turns back on itself (a cusp: consecutive joint steps pointing
+apart) it is cut, and each piece is timed rest to rest. The NLP of a piece: K + 1 time nodes at one
+free step h (K = the piece's periods, at most ``TIME_NODES``), the path parameter s_i at each
 (s_0 = 0, s_K = 1, s non-decreasing), the joints q(s_i) held at rest three nodes before and after
 (as the checker holds a program), and at every node the backward finite differences of velocity,
-acceleration and jerk within ``NLP_SHARE`` of each joint's limit and each TCP's chord speed
-within its pace cap; minimise K h. Warm start: the program's own timing.
+acceleration and jerk within ``NLP_SHARE`` of each joint's limit (the first two and last two jerk
+differences at 1/6 and 5/6 of it: what a cubic start from rest gives there) and each TCP's chord
+speed within its pace cap; minimise K h. Warm start: the program's own timing. Ipopt, limited-
+memory Hessian, at most ``IPOPT_MAX_S`` of CPU: an unconverged iterate is verified all the same.
 
-Verification, the judge: s(t) is the C4 quintic spline through the nodes (at rest, with zero
-acceleration, at both ends: a cubic's acceleration step at the start is a jerk of a / dt),
-sampled at the cell's period over c K h for a slow-down c >= 1; q and the TCPs of those samples
-(the spec's FK) are checked by finite differences with rest before and after, exactly as the
-checker checks a program; c grows until every limit and cap is met. The reference is the verified
-duration (a timing that exists), so a program / reference ratio under 1 says the NLP's timing was
-poor there, not that the program beats an optimum.
+Verification, the judge: s(u) is the C4 quintic spline through the nodes (at rest, with zero
+acceleration, at both ends), sampled at the cell's period; q and the TCPs of those samples (the
+spec's FK) are checked by finite differences with rest before and after, exactly as the checker
+checks a program. Where a sample breaks a limit the timing is slowed down locally (a smooth time
+warp, :func:`_verified`), then uniformly, until every limit and cap is met. The reference is the
+verified duration (a timing that exists), so a program / reference ratio under 1 says the NLP's
+timing was poorer there than the program's, not that the program beats an optimum.
+
+Measured while it was built (2026-12-18, on two jerk cells of the corpus): with 200 nodes of a
+free step (35 ms) the verified timing needed 1.7-5x slow-downs (the coarse differences cannot see
+jerk between the nodes); with one node a period for up to 1500 periods, 1.02-1.08; with up to 4000
+nodes Ipopt ran out of its 40 s and the result was worse (1.25 x the program).
 """
 
 from __future__ import annotations
@@ -30,7 +39,7 @@ from benchmarks.optimum import joint_arc_length, moving_rows, tcp_in_za
 
 PATH_KNOTS = 1000
 #: Most time nodes of the NLP; a program shorter than this many periods gets one node a period.
-TIME_NODES = 4000
+TIME_NODES = 1500
 NLP_SHARE = 0.97
 IPOPT_MAX_S = 40.0
 EXTEND_KNOTS = 20
