@@ -371,7 +371,7 @@ def main(argv: list[str] | None = None) -> int:
     if again:
         todo += [RemeasureTask(t) for t in again]
     print(f"seed {args.seed}: {len(cells)} cells ({args.per_family} per family), {len(rows)} already done, "
-          f"{len(todo)} to plan on {args.workers} worker(s); results in {out}", flush=True)
+          f"{len(todo) - len(again)} to plan and {len(again)} to measure again on {args.workers} worker(s); results in {out}", flush=True)
     started = time.monotonic()
 
     def on_result(row: dict) -> None:

@@ -43,7 +43,6 @@ TIME_NODES = 1500
 NLP_SHARE = 0.97
 IPOPT_MAX_S = 40.0
 EXTEND_KNOTS = 20
-DEBUG = False
 REST_ROWS = 3
 #: The verification's local slow-down is smoothed over this much of the timing (s).
 WARP_SMOOTH_S = 0.03
@@ -210,11 +209,6 @@ def _verified(cell, s_nodes, duration, path, caps_fn, limits, dt, grid_ends) -> 
             speed = np.r_[0.0, np.linalg.norm(np.diff(pos, axis=0), axis=1) / dt]
             use_rows = np.maximum(use_rows, speed / np.maximum(cap, np.r_[cap[:1], cap[:-1]])[:, k])
         worst = float(use_rows.max())
-        if DEBUG:
-            i = int(np.argmax(use_rows))
-            print("round", round_, "worst", worst, "at row", i, "of", rows, "s", s[max(0, i - 3):i + 4],
-                  "v", _per_row(np.abs(v) / vel, rows)[i], "a", _per_row(np.abs(a) / acc, rows)[i],
-                  "j", _per_row(np.abs(j) / jerk, rows)[i])
         if worst <= 1.0 + 1e-9:
             return (rows - 1) * dt / duration, (rows - 1) * dt
         if round_ < WARP_ROUNDS:
