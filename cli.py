@@ -64,8 +64,8 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    from planner.cell import CellError
-    from planner.export import OutputFolderError
+    from coordmotion.planner.cell import CellError
+    from coordmotion.planner.export import OutputFolderError
 
     try:
         if args.command == "check":
@@ -97,7 +97,7 @@ def main(argv: list[str] | None = None) -> int:
 def _emit_json_error(args, message: str) -> None:
     """With --json, an input error is still a JSON report on stdout (verdict "error"): one
     object, or one per cell when ``check`` was given several, so a script's json.load works."""
-    from planner.report import error_dict
+    from coordmotion.planner.report import error_dict
 
     cells = args.cells if args.command == "check" else [args.cell]
     data = [error_dict(path, message) for path in cells]
@@ -132,18 +132,18 @@ def _check(args) -> int:
     """Every valid cell is checked and reported, an invalid one reported as an error (contract
     1.1.4); the exit status is the worst: 3 a worker process died (--workers), else 2 any
     invalid, else 1 any no-go, else 0."""
-    from planner.report import error_dict, to_dict, to_junit, to_text
-    from planner.sweep.batch import check_batch, parse_workers
+    from coordmotion.planner.report import error_dict, to_dict, to_junit, to_text
+    from coordmotion.planner.sweep.batch import check_batch, parse_workers
 
     workers = parse_workers(args.workers)  # like a bad --junit path: before any work
     if args.junit:  # a JUnit path that cannot work stops the batch before any work
-        from planner.export import check_output_file
+        from coordmotion.planner.export import check_output_file
 
         check_output_file(args.junit)
     cases = check_batch(args.cells, repair=not args.no_repair, workers=workers, progress=_progress(args),
                         clock=_clock)
     if args.junit:  # before stdout: a file that cannot be written is an error with nothing printed
-        from planner.export import write_file
+        from coordmotion.planner.export import write_file
 
         _writing(args.junit, lambda: write_file(args.junit, to_junit(cases)))
     for c in cases:  # the one-line message of each invalid cell, where people look for errors
@@ -158,7 +158,7 @@ def _check(args) -> int:
 
 
 def _worst(cases) -> int:
-    from planner.sweep.batch import WORKER_DIED
+    from coordmotion.planner.sweep.batch import WORKER_DIED
 
     if any(c.plan is None and c.error_type == WORKER_DIED for c in cases):
         return EXIT_BUG  # a cell without a verdict, and not for its own fault
@@ -169,7 +169,7 @@ def _worst(cases) -> int:
 
 def _writing(path, write) -> None:
     """Run ``write``; an operating-system refusal is an input error naming the path."""
-    from planner.cell import shown_path
+    from coordmotion.planner.cell import shown_path
 
     try:
         write()
@@ -180,10 +180,10 @@ def _writing(path, write) -> None:
 def _plan(args) -> int:
     from pathlib import Path
 
-    from planner.cell import load_cell, shown_path
-    from planner.export import check_output_folder, plan_files, write_folder
-    from planner.pipeline import plan
-    from planner.report import to_text
+    from coordmotion.planner.cell import load_cell, shown_path
+    from coordmotion.planner.export import check_output_folder, plan_files, write_folder
+    from coordmotion.planner.pipeline import plan
+    from coordmotion.planner.report import to_text
 
     if not args.out.strip():
         raise InputError("--out: expected a folder name, got an empty one")
@@ -201,9 +201,9 @@ def _plan(args) -> int:
 
 
 def _verify(args) -> int:
-    from planner.cell import load_cell, most_rows
-    from planner.export import read_program_csv
-    from planner.verify import ends_inside_a_row, verify_csv
+    from coordmotion.planner.cell import load_cell, most_rows
+    from coordmotion.planner.export import read_program_csv
+    from coordmotion.planner.verify import ends_inside_a_row, verify_csv
 
     cell = load_cell(args.cell)
     try:
@@ -234,7 +234,7 @@ def _sweep_parser(sub, common) -> None:
 
 def _sweep(args) -> int:
     """Exit 0 when some point is go, 1 when none is (no layout works), 2 for bad input."""
-    from planner.sweep import run_sweep
+    from coordmotion.planner.sweep import run_sweep
 
     try:
         outcome = run_sweep(args.sweep, args.out, workers=args.workers, scheduler=args.scheduler,

@@ -32,11 +32,11 @@ if str(ROOT) not in sys.path:
 
 import numpy as np  # noqa: E402
 
-from limits.clearance import ArmPlacement, Obstacle, PartBox, Station, clearance_findings  # noqa: E402
-from limits.distances import segment_box  # noqa: E402
-from limits.geometry import NOMINAL_ZD130S, arm_segments, base2za_of  # noqa: E402
-from planner.cell import load_cell  # noqa: E402
-from planner.raw import generate_raw  # noqa: E402
+from coordmotion.limits.clearance import ArmPlacement, Obstacle, PartBox, Station, clearance_findings  # noqa: E402
+from coordmotion.limits.distances import segment_box  # noqa: E402
+from coordmotion.limits.geometry import NOMINAL_ZD130S, arm_segments, base2za_of  # noqa: E402
+from coordmotion.planner.cell import load_cell  # noqa: E402
+from coordmotion.planner.raw import generate_raw  # noqa: E402
 
 #: The paper's Table 2 (cells/paper_table2.toml is that cell, as the paper gives it).
 PAPER = ROOT / "cells" / "paper_table2.toml"

@@ -37,10 +37,10 @@ if str(ROOT) not in sys.path:
 
 import numpy as np  # noqa: E402
 
-from limits.clearance import station_distances  # noqa: E402
-from limits.kinematics import IKStatus, fk, ik  # noqa: E402
-from planner.cell import CellError, check_work, parse_cell  # noqa: E402
-from planner.frames import base2task, task2base  # noqa: E402
+from coordmotion.limits.clearance import station_distances  # noqa: E402
+from coordmotion.limits.kinematics import IKStatus, fk, ik  # noqa: E402
+from coordmotion.planner.cell import CellError, check_work, parse_cell  # noqa: E402
+from coordmotion.planner.frames import base2task, task2base  # noqa: E402
 
 #: The families, in the order they are drawn and reported.
 FAMILIES = (
@@ -96,7 +96,7 @@ def _rot_z(deg: float) -> np.ndarray:
 
 
 def _links():
-    from limits.models import ZD130S  # noqa: PLC0415 - the model the cells name
+    from coordmotion.limits.models import ZD130S  # noqa: PLC0415 - the model the cells name
 
     return ZD130S.links
 

@@ -128,10 +128,10 @@ def _limits(cell: dict) -> dict:
 
 def evaluate_cell(task: EvalTask) -> dict:
     """Plan the cell into DIR/cells/<name>/ (raw.csv, program.csv, report.json), then measure."""
-    from planner.cell import CellError, load_cell
-    from planner.export.csv import csv_text
-    from planner.pipeline import plan
-    from planner.report.json import to_dict
+    from coordmotion.planner.cell import CellError, load_cell
+    from coordmotion.planner.export.csv import csv_text
+    from coordmotion.planner.pipeline import plan
+    from coordmotion.planner.report.json import to_dict
 
     folder = Path(task.out) / "cells" / task.name
     folder.mkdir(parents=True, exist_ok=True)
@@ -216,7 +216,7 @@ def measure(task: EvalTask, folder: Path, row: dict) -> dict:
 
 
 def _online(cell, offline_s: float) -> dict:
-    from planner.online import OnlineStepper
+    from coordmotion.planner.online import OnlineStepper
 
     stepper = OnlineStepper(cell, governor=True)
     give_up = min(cell.max_duration, ONLINE_GIVE_UP * offline_s)
@@ -351,7 +351,7 @@ def main(argv: list[str] | None = None) -> int:
                              "the online figures kept)")
     parser.add_argument("--no-online", action="store_true", help="skip the governed online runs")
     args = parser.parse_args(argv)
-    from planner.sweep.engines import run_tasks
+    from coordmotion.planner.sweep.engines import run_tasks
 
     out = args.out or ROOT / "out" / f"evaluation-s{args.seed}"
     (out / "rows").mkdir(parents=True, exist_ok=True)

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from planner.cell import Cell
+from coordmotion.planner.cell import Cell
 
 
 class NaiveStepper:

@@ -42,10 +42,10 @@ if str(ROOT) not in sys.path:
 import numpy as np  # noqa: E402
 
 from benchmarks.run import _stats  # noqa: E402 - the runner's statistics, one home
-from limits.clearance import RowDistances, station_distances  # noqa: E402
-from planner.cell import load_cell  # noqa: E402
-from planner.online import OnlineStepper  # noqa: E402
-from planner.raw import generate_raw  # noqa: E402
+from coordmotion.limits.clearance import RowDistances, station_distances  # noqa: E402
+from coordmotion.planner.cell import load_cell  # noqa: E402
+from coordmotion.planner.online import OnlineStepper  # noqa: E402
+from coordmotion.planner.raw import generate_raw  # noqa: E402
 
 PAPER = ROOT / "cells" / "paper_table2.toml"
 

@@ -39,12 +39,12 @@ if str(ROOT) not in sys.path:
 import numpy as np  # noqa: E402
 
 from benchmarks.naive import NaiveStepper  # noqa: E402
-from limits.checks import PairLimits, check_program  # noqa: E402
-from limits.kinematics import fk, ik  # noqa: E402
-from planner.cell import load_cell  # noqa: E402
-from planner.online import OnlineStepper  # noqa: E402
-from planner import pipeline  # noqa: E402
-from planner.raw import generate_raw  # noqa: E402
+from coordmotion.limits.checks import PairLimits, check_program  # noqa: E402
+from coordmotion.limits.kinematics import fk, ik  # noqa: E402
+from coordmotion.planner.cell import load_cell  # noqa: E402
+from coordmotion.planner.online import OnlineStepper  # noqa: E402
+from coordmotion.planner import pipeline  # noqa: E402
+from coordmotion.planner.raw import generate_raw  # noqa: E402
 
 PAPER = ROOT / "cells" / "paper_table2.toml"
 
@@ -204,7 +204,7 @@ def has_module(name: str) -> bool:
 
 
 def bench_pipeline(cell, quick: bool) -> tuple[dict, object]:
-    repair = has_module("planner.repair")
+    repair = has_module("coordmotion.planner.repair")
     repeats = 1 if quick else 5
     p = pipeline.plan(cell, repair=repair)  # warm-up: also pays the lazy imports (scipy, casadi where needed)
     times = []
@@ -226,12 +226,12 @@ def bench_pipeline(cell, quick: bool) -> tuple[dict, object]:
 
 
 def bench_retime(cell, raw, quick: bool) -> dict | None:
-    if not has_module("planner.repair.retime"):
+    if not has_module("coordmotion.planner.repair.retime"):
         return None
-    from planner.repair.retime import retime
+    from coordmotion.planner.repair.retime import retime
 
     limits = PairLimits.of(cell.robots["A"].limits, cell.robots["B"].limits)
-    from planner.repair.pace import pace_cap, raw_speeds
+    from coordmotion.planner.repair.pace import pace_cap, raw_speeds
 
     joints = raw.trajectory.joints
     grid = np.arange(joints.shape[0]) * cell.sample_time
@@ -324,7 +324,7 @@ BRISK = (
 def bench_cycle(quick: bool) -> dict:
     """program / optimum (the report's ratio_to_optimal: jerk-free phase-plane optimum under the
     v1.1 pace cap) per brisk cell; the largest over the jerk-free and the jerk-limited cells."""
-    from planner.cell import parse_cell
+    from coordmotion.planner.cell import parse_cell
 
     chosen = [BRISK[0], BRISK[4]] if quick else BRISK
     per_cell = {}
@@ -401,7 +401,7 @@ def long_cell_child(sample_time: float, slow_down: float, paper_plans: int = PAP
     import resource
     import tomllib
 
-    from planner.cell import parse_cell
+    from coordmotion.planner.cell import parse_cell
     data = tomllib.loads(PAPER.read_text())
     data["sample_time"] = sample_time
     for robot in data["robots"].values():

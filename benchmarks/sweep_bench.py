@@ -39,12 +39,12 @@ if str(ROOT) not in sys.path:
 
 # The pool's workers run with one BLAS thread (planner/sweep/one_thread.py); the in-process side
 # must too, or the ratio measures BLAS threading instead of the engine. Before numpy is imported.
-import planner.sweep.one_thread  # noqa: E402,F401
+import coordmotion.planner.sweep.one_thread  # noqa: E402,F401
 
-from planner.cell import load_cell  # noqa: E402
-from planner.sweep.engines import run_pool  # noqa: E402
-from planner.sweep.grid import Point  # noqa: E402
-from planner.sweep.point import run_point  # noqa: E402
+from coordmotion.planner.cell import load_cell  # noqa: E402
+from coordmotion.planner.sweep.engines import run_pool  # noqa: E402
+from coordmotion.planner.sweep.grid import Point  # noqa: E402
+from coordmotion.planner.sweep.point import run_point  # noqa: E402
 
 PAPER = ROOT / "cells" / "paper_table2.toml"
 GOALS = {"sweep_overhead_1w": ("<=", 1.10)}

@@ -26,8 +26,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.patches import Arc, Polygon  # noqa: E402
 
-from limits.geometry import _BODY_POINTS, BODIES, NOMINAL_ZD130S, arm_points_in_plane  # noqa: E402
-from limits.models import ZD130S  # noqa: E402
+from coordmotion.limits.geometry import _BODY_POINTS, BODIES, NOMINAL_ZD130S, arm_points_in_plane  # noqa: E402
+from coordmotion.limits.models import ZD130S  # noqa: E402
 
 #: (JT2, JT3) in deg for the panels: the zero pose, reaching forward and down, folded up and back.
 POSES = ((0.0, 0.0), (45.0, -35.0), (-30.0, 25.0))

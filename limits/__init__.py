@@ -6,3 +6,7 @@
 :mod:`~limits.clearance`, and :mod:`~limits.tolerances` (every tolerance with its reason).
 Nothing here imports :mod:`planner` (tests/test_architecture.py).
 """
+
+if __name__ != "coordmotion.limits":  # one name for each module, so none is loaded twice
+    raise ImportError("import coordmotion.limits, not limits: this project's modules live in the coordmotion namespace")
+

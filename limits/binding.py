@@ -14,9 +14,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from limits.checks import PairLimits, finite_differences, rates_at_times
-from limits.models import JOINT_COUNT
-from limits.tolerances import BINDING_USE
+from coordmotion.limits.checks import PairLimits, finite_differences, rates_at_times
+from coordmotion.limits.models import JOINT_COUNT
+from coordmotion.limits.tolerances import BINDING_USE
 
 #: A key of a use: (robot or None, joint 1..4 or None, kind).
 Key = tuple

@@ -34,9 +34,9 @@ import numpy as np
 
 import math
 
-from limits.kinematics import IKStatus
-from limits.models import JOINT_COUNT, JointLimits, Links
-from limits.tolerances import GOAL_REACHED_MM, LIMIT_RELATIVE_SLACK, SINGULAR_RADIUS_MM
+from coordmotion.limits.kinematics import IKStatus
+from coordmotion.limits.models import JOINT_COUNT, JointLimits, Links
+from coordmotion.limits.tolerances import GOAL_REACHED_MM, LIMIT_RELATIVE_SLACK, SINGULAR_RADIUS_MM
 
 ROBOTS = ("A", "B")
 KINDS = ("position", "velocity", "acceleration", "jerk", "unreachable", "singular", "distance", "goal", "clearance")

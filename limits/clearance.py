@@ -43,13 +43,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from limits.checks import Violation
-from limits.distances import (box_box, box_box_scalar, level_box_box, level_box_box_scalar, segment_box,
+from coordmotion.limits.checks import Violation
+from coordmotion.limits.distances import (box_box, box_box_scalar, level_box_box, level_box_box_scalar, segment_box,
                               segment_box_scalar, segment_segment, segment_segment_scalar, vertical_segment_box,
                               vertical_segment_box_scalar)
-from limits.geometry import ArmGeometry, arm_segments_by_coordinate
-from limits.models import Links
-from limits.tolerances import CLEARANCE_BOUND_SLACK_MM, CLEARANCE_EXACT_BAND_MM, LEVEL_PART_SINE
+from coordmotion.limits.geometry import ArmGeometry, arm_segments_by_coordinate
+from coordmotion.limits.models import Links
+from coordmotion.limits.tolerances import CLEARANCE_BOUND_SLACK_MM, CLEARANCE_EXACT_BAND_MM, LEVEL_PART_SINE
 
 #: Body pairs per block of the closed forms: their (8, block) temporaries stay in the CPU cache.
 _BLOCK = 4096

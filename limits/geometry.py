@@ -33,7 +33,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from limits.models import Links
+from coordmotion.limits.models import Links
 
 #: The bodies of one arm, in the order of the segment arrays' axis K.
 BODIES = ("column", "lower_arm", "upper_arm", "wrist", "flange")

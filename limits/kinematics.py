@@ -30,8 +30,8 @@ from enum import IntEnum
 
 import numpy as np
 
-from limits.models import Links
-from limits.tolerances import SINGULAR_RADIUS_MM
+from coordmotion.limits.models import Links
+from coordmotion.limits.tolerances import SINGULAR_RADIUS_MM
 
 
 class IKStatus(IntEnum):

@@ -17,13 +17,13 @@ from pathlib import Path
 
 import numpy as np
 
-from limits.tolerances import (LIMIT_RELATIVE_SLACK, MAX_DENSE_SAMPLES, MAX_PATH_STEP_MM, MIN_START_DISTANCE_MM,
+from coordmotion.limits.tolerances import (LIMIT_RELATIVE_SLACK, MAX_DENSE_SAMPLES, MAX_PATH_STEP_MM, MIN_START_DISTANCE_MM,
                                STEP_COUNT_SLACK)
-from planner.controllers import (DEFAULT_CONTROLLERS, DEFAULT_HANDSHAKE, HANDSHAKE_KEYS, PAYLOAD_KEYS,
+from coordmotion.planner.controllers import (DEFAULT_CONTROLLERS, DEFAULT_HANDSHAKE, HANDSHAKE_KEYS, PAYLOAD_KEYS,
                                  Controllers, Handshake, Payload, Tool)
-from limits.clearance import ArmPlacement, Obstacle, PartBox, Station
-from limits.geometry import BODIES, NOMINAL_ZD130S, ArmGeometry, base2za_of
-from limits.models import LIMIT_KEYS, MODELS, SOURCE_CELL, JointLimits, RobotModel
+from coordmotion.limits.clearance import ArmPlacement, Obstacle, PartBox, Station
+from coordmotion.limits.geometry import BODIES, NOMINAL_ZD130S, ArmGeometry, base2za_of
+from coordmotion.limits.models import LIMIT_KEYS, MODELS, SOURCE_CELL, JointLimits, RobotModel
 
 ROBOT_NAMES = ("A", "B")
 #: Most samples a run may take (max_duration / sample_time): 1e7 rows of 17 float64 columns are

@@ -31,10 +31,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from limits.tolerances import DISTANCE_SETTLED_MM, GOAL_REACHED_MM
+from coordmotion.limits.tolerances import DISTANCE_SETTLED_MM, GOAL_REACHED_MM
 
 if TYPE_CHECKING:  # annotations only: the generator itself needs no cell
-    from planner.cell import Cell
+    from coordmotion.planner.cell import Cell
 
 sqrt, atan2, dist = math.sqrt, math.atan2, math.dist
 _TWO_PI = 2.0 * math.pi

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 
-from limits.tolerances import GOAL_REACHED_MM
+from coordmotion.limits.tolerances import GOAL_REACHED_MM
 
 #: Largest change of the speed override per second when the governor acts (1/s): 0 to full
 #: speed in 0.5 s, a programmed-speed ramp of 2 x speed per s (50 mm/s^2 at 25 mm/s).

@@ -15,13 +15,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from limits.checks import DistanceFinding, PairLimits, ReachFindings, StepChecker, Violation, sort_violations
-from limits.clearance import ClearanceStepper
-from limits.kinematics import ik_scalar_of
-from planner.cell import Cell
-from planner.frames import task2base_scalar_of
-from planner.generator import CoordinatedGenerator, motions_in_za
-from planner.governor import OVERRIDE_RATE, choose_override
+from coordmotion.limits.checks import DistanceFinding, PairLimits, ReachFindings, StepChecker, Violation, sort_violations
+from coordmotion.limits.clearance import ClearanceStepper
+from coordmotion.limits.kinematics import ik_scalar_of
+from coordmotion.planner.cell import Cell
+from coordmotion.planner.frames import task2base_scalar_of
+from coordmotion.planner.generator import CoordinatedGenerator, motions_in_za
+from coordmotion.planner.governor import OVERRIDE_RATE, choose_override
 
 
 @dataclass

@@ -9,10 +9,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from limits.kinematics import fk, ik
-from planner.cell import Cell
-from planner.frames import base2task, task2base
-from planner.types import Trajectory
+from coordmotion.limits.kinematics import fk, ik
+from coordmotion.planner.cell import Cell
+from coordmotion.planner.frames import base2task, task2base
+from coordmotion.planner.types import Trajectory
 
 
 def joints_and_status(cell: Cell, tcp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

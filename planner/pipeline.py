@@ -8,13 +8,13 @@ facts); the raw run is :mod:`planner.raw`, the repair :mod:`planner.repair`, the
 
 from __future__ import annotations
 
-from planner.cell import Cell
-from planner.raw import generate_raw
-from planner.repair import repair_plan
-from planner.repair.pace import binding_of, raw_speeds
-from planner.report.reasons import reasons_for, warnings_for
-from planner.types import Plan, Progress
-from planner.verify import merge, verify_program
+from coordmotion.planner.cell import Cell
+from coordmotion.planner.raw import generate_raw
+from coordmotion.planner.repair import repair_plan
+from coordmotion.planner.repair.pace import binding_of, raw_speeds
+from coordmotion.planner.report.reasons import reasons_for, warnings_for
+from coordmotion.planner.types import Plan, Progress
+from coordmotion.planner.verify import merge, verify_program
 
 
 def plan(cell: Cell, *, repair: bool = True, progress: Progress | None = None) -> Plan:

@@ -15,16 +15,16 @@ from array import array
 
 import numpy as np
 
-from limits.checks import (PairLimits, check_program, distance_violation, goal_violations,
+from coordmotion.limits.checks import (PairLimits, check_program, distance_violation, goal_violations,
                            reach_violations, sort_violations)
-from limits.clearance import clearance_violations
-from limits.tolerances import STEP_COUNT_SLACK
-from planner.cell import Cell
-from planner.frames import task2base
-from planner.generator import CoordinatedGenerator, motions_in_za, run_batch
-from planner.online import OnlineStepper
-from planner.pair import joints_and_status
-from planner.types import Progress, RawRun, Trajectory
+from coordmotion.limits.clearance import clearance_violations
+from coordmotion.limits.tolerances import STEP_COUNT_SLACK
+from coordmotion.planner.cell import Cell
+from coordmotion.planner.frames import task2base
+from coordmotion.planner.generator import CoordinatedGenerator, motions_in_za, run_batch
+from coordmotion.planner.online import OnlineStepper
+from coordmotion.planner.pair import joints_and_status
+from coordmotion.planner.types import Progress, RawRun, Trajectory
 
 #: Wall time between two progress lines on a long run (s).
 PROGRESS_PERIOD_S = 2.0

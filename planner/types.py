@@ -14,10 +14,10 @@ from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
-from limits.checks import Violation
+from coordmotion.limits.checks import Violation
 
 if TYPE_CHECKING:  # for annotations only: planner.cell is a stage below, not needed at run time
-    from planner.cell import Cell
+    from coordmotion.planner.cell import Cell
 
 #: A progress callback: one line of text for a person watching a long run.
 Progress = Callable[[str], None]

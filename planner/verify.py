@@ -12,15 +12,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from limits.checks import (PairLimits, Violation, check_program, distance_violation,
+from coordmotion.limits.checks import (PairLimits, Violation, check_program, distance_violation,
                            program_end_violations, sort_violations)
-from limits.clearance import clearance_violations
-from limits.tolerances import TIME_GRID_TOLERANCE_S
-from planner.cell import Cell
-from planner.pair import distance_change_of_joints, program_of_joints
-from planner.report.json import json_ready, peaks
-from planner.report.reasons import reason_text
-from planner.types import Trajectory
+from coordmotion.limits.clearance import clearance_violations
+from coordmotion.limits.tolerances import TIME_GRID_TOLERANCE_S
+from coordmotion.planner.cell import Cell
+from coordmotion.planner.pair import distance_change_of_joints, program_of_joints
+from coordmotion.planner.report.json import json_ready, peaks
+from coordmotion.planner.report.reasons import reason_text
+from coordmotion.planner.types import Trajectory
 
 
 def verify_program(cell: Cell, program: Trajectory) -> list[Violation]:

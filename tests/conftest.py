@@ -27,11 +27,11 @@ VALIDATED = [0]
 
 
 def _install_report_validation() -> None:
-    """Wrap planner.report.json's to_dict and error_dict so that each report they make, in this
+    """Wrap coordmotion.planner.report.json's to_dict and error_dict so that each report they make, in this
     process, is validated against the published schema (compiled once).
 
     Installed when conftest is imported, before any test module is; every planner module that
-    bound either name at its import (planner.report, planner.report.junit, planner.export.folder)
+    bound either name at its import (coordmotion.planner.report, coordmotion.planner.report.junit, coordmotion.planner.export.folder)
     gets the wrapper too.
     Reports made in other processes (sweep workers, ``python cli.py`` subprocesses) are not seen
     here; tests/planner/report/test_report_schema.py validates those outputs itself.
@@ -40,9 +40,9 @@ def _install_report_validation() -> None:
         import jsonschema
     except ImportError:  # the test extra is not installed: test_report_schema says so
         return
-    import planner.export.folder  # noqa: F401  (the modules that bind the names, imported now)
-    import planner.report  # noqa: F401
-    import planner.report.json as report
+    import coordmotion.planner.export.folder  # noqa: F401  (the modules that bind the names, imported now)
+    import coordmotion.planner.report  # noqa: F401
+    import coordmotion.planner.report.json as report
 
     validator = jsonschema.Draft202012Validator(json.loads(REPORT_SCHEMA.read_text(encoding="utf-8")))
 
@@ -62,7 +62,7 @@ def _install_report_validation() -> None:
         original = getattr(report, name)
         wrapped = checked(original)
         for module in list(sys.modules.values()):
-            if getattr(module, "__name__", "").startswith("planner") and getattr(module, name, None) is original:
+            if getattr(module, "__name__", "").startswith("coordmotion.planner") and getattr(module, name, None) is original:
                 setattr(module, name, wrapped)
 
 
@@ -87,7 +87,7 @@ def paper_cell_path() -> Path:
 def planned(tmp_path_factory):
     """``planned(cell_path, repair=True) -> (exit status, output folder)`` of ``cli.py plan``,
     computed once per session and cell; the folder is shared: read it, never write into it."""
-    import cli
+    from coordmotion import cli
 
     cache: dict[tuple[str, bool], tuple[int, Path]] = {}
 

@@ -29,7 +29,7 @@ def without_extra_files():
     plots (planner.export.folder.extra_files, about 1 s of CPU a plan). For the tests of a
     program's limits and timing, which read none of those; the AS programs and the plots are
     tested in tests/planner/export and on the session's ``planned`` folders."""
-    from planner.export import folder
+    from coordmotion.planner.export import folder
 
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(folder, "extra_files", lambda plan: {})
@@ -42,7 +42,7 @@ def without_extra_files():
 #: long name), not those files.
 CLI_WITHOUT_EXTRA_FILES = [
     sys.executable, "-c",
-    f"import sys; sys.path.insert(0, {str(ROOT)!r}); import cli; from planner.export import folder; "
+    f"import sys; sys.path.insert(0, {str(ROOT)!r}); from coordmotion import cli; from coordmotion.planner.export import folder; "
     "folder.extra_files = lambda plan: {}; sys.exit(cli.main())",
 ]
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import tomllib
 
-from planner.cell import Cell, parse_cell
+from coordmotion.planner.cell import Cell, parse_cell
 from tests.helpers import PAPER_CELL
 
 PALLET_TOP_MM = -30.0

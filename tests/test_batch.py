@@ -17,7 +17,7 @@ from contextlib import redirect_stderr, redirect_stdout
 
 import pytest
 
-import cli
+from coordmotion import cli
 from tests.helpers import ROOT
 
 GOOD = ROOT / "tests" / "fixtures" / "good"
@@ -113,7 +113,7 @@ def test_junit_no_go_is_a_failure_and_invalid_an_error(batch):
 
 
 def test_binding_property_follows_the_report_when_it_has_one():
-    from planner.report.junit import _binding_text
+    from coordmotion.planner.report.junit import _binding_text
 
     assert _binding_text({"final": {"violations": []}}) is None
     report = {"final": {"binding": [{"robot": "B", "joint": 2, "kind": "acceleration", "share": 0.41},

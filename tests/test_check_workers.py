@@ -18,10 +18,10 @@ from contextlib import redirect_stderr, redirect_stdout
 
 import pytest
 
-import cli
-from planner.cell import load_cell
-from planner.sweep.batch import WORKER_DIED, CellTask, parse_workers
-from planner.sweep.engines import run_tasks
+from coordmotion import cli
+from coordmotion.planner.cell import load_cell
+from coordmotion.planner.sweep.batch import WORKER_DIED, CellTask, parse_workers
+from coordmotion.planner.sweep.engines import run_tasks
 from tests.helpers import FIXTURES, PAPER_CELL, tiny_cell_text
 
 GOOD, BAD = FIXTURES / "good", FIXTURES / "bad"
@@ -153,8 +153,8 @@ def test_a_planner_exception_from_a_worker_is_exit_3_with_the_workers_traceback(
     """What the batch does with a worker's exception (the pool replaced by one that hands back
     the task's own result, as the real one does above): one line and exit 3 as in-process, and
     --traceback shows the worker's traceback."""
-    import planner.pipeline
-    from planner.sweep import engines
+    import coordmotion.planner.pipeline
+    from coordmotion.planner.sweep import engines
 
     def pool_of_this_process(tasks, on_result, workers, timeout=None):
         for task in tasks:  # CellTask.run here: the broken planner raises, run returns it
@@ -164,7 +164,7 @@ def test_a_planner_exception_from_a_worker_is_exit_3_with_the_workers_traceback(
         raise RuntimeError("a bug")
 
     monkeypatch.setattr(engines, "run_tasks", pool_of_this_process)
-    monkeypatch.setattr(planner.pipeline, "plan", broken)
+    monkeypatch.setattr(coordmotion.planner.pipeline, "plan", broken)
     argv = ["check", str(GOOD / "slow_pair.toml"), str(BAD / "gain_boolean.toml"), "--workers", "2", "--quiet"]
     code, out, err = run_cli(argv)
     assert code == cli.EXIT_BUG and out == ""

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import cli
+from coordmotion import cli
 from tests.helpers import without_extra_files
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -434,12 +434,12 @@ def test_verify_of_rows_off_the_time_grid_is_no_go(capsys, tmp_path, slow_plan):
 
 
 def test_an_internal_error_is_one_line_and_traceback_prints_it_whole(capsys, monkeypatch):
-    import planner.pipeline
+    import coordmotion.planner.pipeline
 
     def broken(*args, **kwargs):
         raise RuntimeError("a bug")
 
-    monkeypatch.setattr(planner.pipeline, "plan", broken)
+    monkeypatch.setattr(coordmotion.planner.pipeline, "plan", broken)
     code, out, err = run(capsys, "check", SLOW, "--quiet")
     assert code == 3 and out == ""
     assert err.count("\n") == 1 and "internal error (RuntimeError: a bug)" in err and "--traceback" in err

@@ -12,7 +12,7 @@ import pytest
 
 from benchmarks.corpus import FAMILIES, JERK_LIMITS, corpus, draw_cell, main
 from benchmarks.optimum import rest_to_rest_s
-from planner.cell import load_cell
+from coordmotion.planner.cell import load_cell
 
 SEED = 5  # any: nothing is tuned on it
 

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import cli
+from coordmotion import cli
 from tests.helpers import ROOT
 
 GOOD = ROOT / "tests" / "fixtures" / "good"
@@ -58,9 +58,9 @@ def test_a_robot_with_a_jerk_limit_gets_no_such_warning(capsys, tmp_path):
 
 
 def test_a_limit_far_exceeded_is_said_as_a_factor_with_the_feasible_speeds():
-    from limits.checks import Violation
-    from planner.cell import load_cell
-    from planner.report import reason_text
+    from coordmotion.limits.checks import Violation
+    from coordmotion.planner.cell import load_cell
+    from coordmotion.planner.report import reason_text
 
     cell = load_cell(ROOT / "cells" / "paper_table2.toml")  # A at 10 mm/s, B at 200 mm/s
     vel = Violation("B", 1, "velocity", 1.0, 260.0, 130.0)  # 2x: exactly 200 %, said as a share

@@ -71,7 +71,7 @@ def test_the_contract_is_in_the_repository_at_version_1_1():
 
 
 def test_the_readme_example_cell_parses(tmp_path):
-    from planner.cell import load_cell
+    from coordmotion.planner.cell import load_cell
 
     (block,) = fenced_blocks(README.read_text(encoding="utf-8"), "toml")
     path = tmp_path / "readme_cell.toml"
@@ -106,7 +106,7 @@ def test_the_readme_python_snippet_runs(monkeypatch):
 
 
 def test_help_names_the_installed_command(capsys):
-    import cli
+    from coordmotion import cli
 
     with pytest.raises(SystemExit) as stop:
         cli.main(["--help"])

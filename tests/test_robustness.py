@@ -16,7 +16,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import cli
+from coordmotion import cli
 from tests.first_principles import recheck
 from tests.helpers import ROOT, random_cell_text, without_extra_files
 
@@ -45,8 +45,8 @@ def test_two_dozen_random_cells_in_one_check(tmp_path, capsys, monkeypatch):
     """24 random valid cells in one check, never a crash, and every go's program re-verified
     from first principles. In this process: with --workers 2 the test took about as long here
     (the suite's two workers keep both cores busy) and ~3 s more CPU (the pool's start)."""
-    from planner import export
-    from planner.sweep import batch
+    from coordmotion.planner import export
+    from coordmotion.planner.sweep import batch
 
     rng = np.random.default_rng(20261212)
     paths = []
@@ -108,7 +108,7 @@ def test_a_killed_plan_leaves_no_output_folder(tmp_path):
 
 
 def test_a_crash_while_writing_leaves_neither_the_folder_nor_a_partial(tmp_path, monkeypatch):
-    from planner import export
+    from coordmotion.planner import export
 
     files = {"a.csv": "1\n", "b.csv": "2\n", "c.csv": "3\n"}
     written = []
@@ -135,7 +135,7 @@ def test_a_partial_folder_left_by_a_killed_writer_is_removed_by_the_next_plan(tm
     # What SIGKILL in the middle of write_folder leaves: a hidden sibling named with the dead
     # writer's process id. A process id above the kernel's maximum belongs to no process.
     # (The hidden name is now a hash of the folder's name, short for any folder name.)
-    from planner.export import partial_name
+    from coordmotion.planner.export import partial_name
 
     out = tmp_path / "out"
     stale = tmp_path / partial_name(out, 4194305, "x1")

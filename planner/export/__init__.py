@@ -7,8 +7,8 @@ figures. Everything but :mod:`~planner.export.folder` returns text or bytes. The
 their formats are docs/cell-format.md's "Output" section.
 """
 
-from planner.export.csv import CSV_COLUMNS, MAX_CSV_ROW_BYTES, csv_text, read_program_csv
-from planner.export.folder import (MARKER, OutputFolderError, check_output_file, check_output_folder, extra_files,
+from coordmotion.planner.export.csv import CSV_COLUMNS, MAX_CSV_ROW_BYTES, csv_text, read_program_csv
+from coordmotion.planner.export.folder import (MARKER, OutputFolderError, check_output_file, check_output_folder, extra_files,
                                    foreign_entries, marked_files, partial_name, plan_files, write_file,
                                    write_folder, write_plan)
 

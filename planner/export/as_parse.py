@@ -8,7 +8,7 @@ concatenated); :func:`check` finds what would be wrong on a controller: a progra
 twice, a name AS cannot take, a signal number outside its range, a joint value outside the
 robot's range.
 
-    python -m planner.export.as_parse OUT/A.as OUT/B.as [--cell CELL]
+    python -m coordmotion.planner.export.as_parse OUT/A.as OUT/B.as [--cell CELL]
 
 prints every problem and exits 0 (none), 1 (problems) or 2 (a file that cannot be read or is
 not in the subset). With ``--cell`` the joint values are checked against that cell's ranges
@@ -25,8 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
-from planner.cell import unreadable
-from planner.controllers import INPUT_SIGNALS, OUTPUT_SIGNALS
+from coordmotion.planner.cell import unreadable
+from coordmotion.planner.controllers import INPUT_SIGNALS, OUTPUT_SIGNALS
 
 #: The longest AS program name (characters).
 AS_NAME_MAX = 15
@@ -218,14 +218,14 @@ def check(programs: list[AsProgram], ranges: dict[str, tuple[np.ndarray, np.ndar
 
 def main(argv: list[str] | None = None) -> int:
     """Check AS files as loaded together on one controller; see the module docstring."""
-    args = argparse.ArgumentParser(prog="python -m planner.export.as_parse", description=__doc__.splitlines()[0])
+    args = argparse.ArgumentParser(prog="python -m coordmotion.planner.export.as_parse", description=__doc__.splitlines()[0])
     args.add_argument("files", nargs="+", help="AS files written by 'plan' (A.as, B.as, ...)")
     args.add_argument("--cell", help="cell file whose joint ranges the values must keep")
     opts = args.parse_args(argv)
     try:
         ranges = None
         if opts.cell:
-            from planner.cell import CellError, load_cell
+            from coordmotion.planner.cell import CellError, load_cell
 
             try:
                 cell = load_cell(opts.cell)

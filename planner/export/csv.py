@@ -11,8 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
-from planner.cell import open_bounded, shown_path, shown_text, unreadable
-from planner.types import Trajectory
+from coordmotion.planner.cell import open_bounded, shown_path, shown_text, unreadable
+from coordmotion.planner.types import Trajectory
 
 CSV_COLUMNS = (
     "t", "A.jt1", "A.jt2", "A.jt3", "A.jt4", "B.jt1", "B.jt2", "B.jt3", "B.jt4",

@@ -20,11 +20,11 @@ import tempfile
 from pathlib import Path
 
 
-from planner.cell import open_bounded, shown_path, shown_text
-from planner.export import kawasaki, plots
-from planner.export.csv import csv_text
-from planner.report.json import to_dict
-from planner.types import Plan
+from coordmotion.planner.cell import open_bounded, shown_path, shown_text
+from coordmotion.planner.export import kawasaki, plots
+from coordmotion.planner.export.csv import csv_text
+from coordmotion.planner.report.json import to_dict
+from coordmotion.planner.types import Plan
 
 def plan_files(plan: Plan) -> dict[str, str | bytes]:
     """Every output file of a plan: name -> content."""

@@ -40,12 +40,12 @@ from pathlib import Path
 
 import numpy as np
 
-from limits.tolerances import AS_VIA_TOLERANCE_DEG as JOINT_TOLERANCE_DEG
-from limits.tolerances import STEP_COUNT_SLACK
-from planner.cell import wrap_words
-from planner.controllers import Controllers, Payload, Tool
-from planner.pair import tcp_of_joints
-from planner.version import VERSION
+from coordmotion.limits.tolerances import AS_VIA_TOLERANCE_DEG as JOINT_TOLERANCE_DEG
+from coordmotion.limits.tolerances import STEP_COUNT_SLACK
+from coordmotion.planner.cell import wrap_words
+from coordmotion.planner.controllers import Controllers, Payload, Tool
+from coordmotion.planner.pair import tcp_of_joints
+from coordmotion.planner.version import VERSION
 
 #: Longest segment between via points (s): keeps the controller's own speed profile local, so
 #: a slip in one segment shows up at the next via point instead of after many seconds.

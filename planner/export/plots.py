@@ -17,10 +17,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from limits.clearance import ClearanceFinding, clearance_findings, part_corners
-from limits.models import SOURCE_CELL, SOURCE_NOMINAL
-from planner.cell import wrap_words
-from planner.frames import base2task
+from coordmotion.limits.clearance import ClearanceFinding, clearance_findings, part_corners
+from coordmotion.limits.models import SOURCE_CELL, SOURCE_NOMINAL
+from coordmotion.planner.cell import wrap_words
+from coordmotion.planner.frames import base2task
 
 #: Points drawn per line at most: far more than the ~1000 px of a subplot's width, and keeps both
 #: figures of a 60 s, 1 ms program well under a second to draw.

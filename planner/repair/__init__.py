@@ -8,6 +8,6 @@ above it: the pipeline calls it, the report and the checks are passed in as valu
 What each repair is and reports: docs/cell-format.md, "Repairs".
 """
 
-from planner.repair.run import LIMIT_SCALES, TIMING_KINDS, repair_plan
+from coordmotion.planner.repair.run import LIMIT_SCALES, TIMING_KINDS, repair_plan
 
 __all__ = ["LIMIT_SCALES", "TIMING_KINDS", "repair_plan"]

@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from limits.tolerances import PACE_MAX
+from coordmotion.limits.tolerances import PACE_MAX
 
 #: Joints in a program row: A.jt1..jt4, B.jt1..jt4.
 N_JOINTS = 8

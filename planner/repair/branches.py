@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from limits.tolerances import BRANCH_TIE_DEG
+from coordmotion.limits.tolerances import BRANCH_TIE_DEG
 
 #: Columns of a pair's joint rows that are angles about a vertical axis: A.jt1, A.jt4, B.jt1, B.jt4.
 TURN_COLUMNS = (0, 3, 4, 7)

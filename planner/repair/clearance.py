@@ -35,12 +35,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from limits.clearance import Obstacle, PartBox, Station
-from limits.distances import segment_box, segment_segment
-from limits.geometry import POINTS, arm_segments
-from limits.models import Links
-from limits.tolerances import REPLAN_CLEARANCE_MARGIN_MM
-from planner.report.reasons import body_name
+from coordmotion.limits.clearance import Obstacle, PartBox, Station
+from coordmotion.limits.distances import segment_box, segment_segment
+from coordmotion.limits.geometry import POINTS, arm_segments
+from coordmotion.limits.models import Links
+from coordmotion.limits.tolerances import REPLAN_CLEARANCE_MARGIN_MM
+from coordmotion.planner.report.reasons import body_name
 
 #: Gaps a message describes, the worst first.
 GAPS_SHOWN = 3

@@ -17,9 +17,9 @@ import math
 
 import numpy as np
 
-from limits.tolerances import X_CAP_MAX
-from planner.repair.path import BLOCK, blocks, piece_bounds
-from planner.repair.reduce import row_min
+from coordmotion.limits.tolerances import X_CAP_MAX
+from coordmotion.planner.repair.path import BLOCK, blocks, piece_bounds
+from coordmotion.planner.repair.reduce import row_min
 
 #: Target grid size, spread in estimated program time: a few ms of program per interval on a
 #: brisk cell, so the interval-wide bounds cost little duration near corners.

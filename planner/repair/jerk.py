@@ -50,15 +50,15 @@ import math
 
 import numpy as np
 
-from limits.checks import exceeds_share, finite_differences
-from limits.tolerances import MIN_WINDOW_SAMPLES, STEP_COUNT_SLACK, U_CAP_MAX
-from planner.cell import MAX_SAMPLES
-from planner.repair import retime as rt
-from planner.repair.arguments import check_limit, check_pace, check_path, check_positive
-from planner.repair.grid import PieceBounds, interval_bounds, path_knots
-from planner.repair.retime import Retimed
-from planner.repair.topp import topp, velocity_xcap
-from planner.types import Status
+from coordmotion.limits.checks import exceeds_share, finite_differences
+from coordmotion.limits.tolerances import MIN_WINDOW_SAMPLES, STEP_COUNT_SLACK, U_CAP_MAX
+from coordmotion.planner.cell import MAX_SAMPLES
+from coordmotion.planner.repair import retime as rt
+from coordmotion.planner.repair.arguments import check_limit, check_pace, check_path, check_positive
+from coordmotion.planner.repair.grid import PieceBounds, interval_bounds, path_knots
+from coordmotion.planner.repair.retime import Retimed
+from coordmotion.planner.repair.topp import topp, velocity_xcap
+from coordmotion.planner.types import Status
 
 #: Smoothing window as a multiple of the longest joint acceleration/jerk time a/J (s/s).
 _WINDOW_FACTOR = 4.0

@@ -21,9 +21,9 @@ import math
 
 import numpy as np
 
-from planner.repair.arguments import check_interpolant, check_limit, check_pace, check_path
-from planner.repair.path import CubicPath, blocks, pchip_path
-from planner.repair.recursion import anchored_recursion
+from coordmotion.planner.repair.arguments import check_interpolant, check_limit, check_pace, check_path
+from coordmotion.planner.repair.path import CubicPath, blocks, pchip_path
+from coordmotion.planner.repair.recursion import anchored_recursion
 
 #: |P'| (deg per raw s) below which a joint counts as not moving at a sample: its acceleration
 #: limit then bounds x directly (|P'' x| <= a) instead of a line in sddot.

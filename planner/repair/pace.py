@@ -18,11 +18,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from limits.binding import program_binding
-from limits.checks import PairLimits
-from limits.tolerances import PACE_MAX
-from planner.cell import Cell
-from planner.types import Trajectory
+from coordmotion.limits.binding import program_binding
+from coordmotion.limits.checks import PairLimits
+from coordmotion.limits.tolerances import PACE_MAX
+from coordmotion.planner.cell import Cell
+from coordmotion.planner.types import Trajectory
 
 
 #: Rows per block of :func:`pace_use` (its temporaries a few hundred kB whatever the program).

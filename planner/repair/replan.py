@@ -60,16 +60,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from limits.clearance import station_distances
-from limits.kinematics import IKStatus
-from limits.tolerances import REPLAN_BAND_SLACK_DEG as BAND_SLACK_DEG
-from limits.tolerances import REPLAN_REACH_MARGIN_MM as REACH_MARGIN_MM
-from limits.tolerances import SINGULAR_RADIUS_MM
-from planner.cell import Cell
-from planner.pair import joints_of_path
-from planner.repair import clearance as sep
-from planner.repair.branches import TURN_COLUMNS, apply_turns, pair_turns
-from planner.types import Status
+from coordmotion.limits.clearance import station_distances
+from coordmotion.limits.kinematics import IKStatus
+from coordmotion.limits.tolerances import REPLAN_BAND_SLACK_DEG as BAND_SLACK_DEG
+from coordmotion.limits.tolerances import REPLAN_REACH_MARGIN_MM as REACH_MARGIN_MM
+from coordmotion.limits.tolerances import SINGULAR_RADIUS_MM
+from coordmotion.planner.cell import Cell
+from coordmotion.planner.pair import joints_of_path
+from coordmotion.planner.repair import clearance as sep
+from coordmotion.planner.repair.branches import TURN_COLUMNS, apply_turns, pair_turns
+from coordmotion.planner.types import Status
 
 #: TCPs kept this far from their robot's JT1 axis (mm): well above SINGULAR_RADIUS_MM so that
 #: JT1 (an atan2 of the TCP) stays smooth for the solver.

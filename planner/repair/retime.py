@@ -35,16 +35,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from limits.checks import exceeds, finite_differences
-from limits.tolerances import STEP_COUNT_SLACK
-from planner.cell import MAX_SAMPLES
-from planner.repair.arguments import (N_JOINTS, check_interpolant, check_limit, check_pace,
+from coordmotion.limits.checks import exceeds, finite_differences
+from coordmotion.limits.tolerances import STEP_COUNT_SLACK
+from coordmotion.planner.cell import MAX_SAMPLES
+from coordmotion.planner.repair.arguments import (N_JOINTS, check_interpolant, check_limit, check_pace,
                                       check_path, check_positive)
-from planner.repair.grid import PieceBounds, interval_bounds, path_knots
-from planner.repair.optimal import optimal_duration  # noqa: F401  (the reference route, re-exported)
-from planner.repair.path import CubicPath, blocks, pchip_path
-from planner.repair.topp import topp, velocity_xcap
-from planner.types import Status
+from coordmotion.planner.repair.grid import PieceBounds, interval_bounds, path_knots
+from coordmotion.planner.repair.optimal import optimal_duration  # noqa: F401  (the reference route, re-exported)
+from coordmotion.planner.repair.path import CubicPath, blocks, pchip_path
+from coordmotion.planner.repair.topp import topp, velocity_xcap
+from coordmotion.planner.types import Status
 
 #: Limits given to the solver, as a fraction of the caller's: covers round-off and the sampling
 #: of the constant-acceleration profile between grid points, far below any real overshoot.

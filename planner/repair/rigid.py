@@ -13,9 +13,9 @@ import math
 
 import numpy as np
 
-from limits.tolerances import MAX_DENSE_SAMPLES, MAX_PATH_STEP_MM
-from planner.cell import Cell
-from planner.types import Trajectory
+from coordmotion.limits.tolerances import MAX_DENSE_SAMPLES, MAX_PATH_STEP_MM
+from coordmotion.planner.cell import Cell
+from coordmotion.planner.types import Trajectory
 
 
 def task_path(cell: Cell, raw: Trajectory) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

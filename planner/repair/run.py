@@ -34,17 +34,17 @@ import math
 
 import numpy as np
 
-from limits.checks import PairLimits, Violation
-from limits.clearance import clearance_violations
-from limits.kinematics import IKStatus
-from planner.cell import Cell
-from planner.pair import joints_of_path, program_of_joints
-from planner.repair.branches import choose_branches
-from planner.repair.pace import binding_of, pace_cap, raw_speeds
-from planner.repair.rigid import densify, rigid_length, task_path
-from planner.report.reasons import clearance_pairs_text, reasons_for, violation_words
-from planner.types import Plan, Progress, RawRun, Repair, RepairKind, RepairMethod, Status, TimingCost
-from planner.verify import merge, verify_program
+from coordmotion.limits.checks import PairLimits, Violation
+from coordmotion.limits.clearance import clearance_violations
+from coordmotion.limits.kinematics import IKStatus
+from coordmotion.planner.cell import Cell
+from coordmotion.planner.pair import joints_of_path, program_of_joints
+from coordmotion.planner.repair.branches import choose_branches
+from coordmotion.planner.repair.pace import binding_of, pace_cap, raw_speeds
+from coordmotion.planner.repair.rigid import densify, rigid_length, task_path
+from coordmotion.planner.report.reasons import clearance_pairs_text, reasons_for, violation_words
+from coordmotion.planner.types import Plan, Progress, RawRun, Repair, RepairKind, RepairMethod, Status, TimingCost
+from coordmotion.planner.verify import merge, verify_program
 
 #: Limit scales tried in turn when the sampled program still breaks a limit after timing.
 LIMIT_SCALES = (1.0, 0.99, 0.97, 0.94, 0.9, 0.8, 0.65, 0.5)
@@ -129,7 +129,7 @@ def _still_too_close(cell: Cell, plan: Plan) -> Plan:
 
 def _replan_ranges(cell, a, b, gamma, repairs: list[Repair], progress):
     """The joint-range re-plan (appends its repair entry); the new path, or None."""
-    from planner.repair.replan import replan_ranges  # casadi is imported only where a path needs it
+    from coordmotion.planner.repair.replan import replan_ranges  # casadi is imported only where a path needs it
 
     if progress is not None:
         progress(f"{cell.name}: re-planning the path to keep every joint inside its range")
@@ -145,7 +145,7 @@ def _replan_ranges(cell, a, b, gamma, repairs: list[Repair], progress):
 def _replan_clearance(cell, path, crowded: list[Violation], repairs: list[Repair], progress):
     """The clearance re-plan of ``path`` (a, b, gamma), with the joint ranges kept too (appends
     its repair entry); the new path, or None."""
-    from planner.repair.replan import replan_clearance  # casadi is imported only where a path needs it
+    from coordmotion.planner.repair.replan import replan_clearance  # casadi is imported only where a path needs it
 
     if progress is not None:
         progress(f"{cell.name}: re-planning the path to keep the clearance")
@@ -176,7 +176,7 @@ def _timed(cell: Cell, raw: RawRun, warnings, repairs: list[Repair], joints: np.
            speeds: np.ndarray, limits: PairLimits, progress) -> Plan:
     """Time the joint path for both robots at once under the pace cap of the path's raw TCP
     speeds (N-1, 2) mm/s and verify the sampled program."""
-    from planner.repair import retime as retime_mod
+    from coordmotion.planner.repair import retime as retime_mod
 
     dt = cell.sample_time
     pace = pace_cap(speeds, [cell.robots[n].speed for n in "AB"])
@@ -196,7 +196,7 @@ def _timed(cell: Cell, raw: RawRun, warnings, repairs: list[Repair], joints: np.
     failure = ""
     for scale in LIMIT_SCALES:
         if has_jerk:
-            from planner.repair.jerk import jerk_limited
+            from coordmotion.planner.repair.jerk import jerk_limited
 
             timed = jerk_limited(joints, grid, limits.velocity, limits.acceleration, limits.jerk, dt,
                                  limit_scale=scale, pace=pace)

@@ -17,9 +17,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from planner.repair.recursion import anchored_recursion
-from planner.repair.reduce import row_max, row_min
-from planner.types import Status
+from coordmotion.planner.repair.recursion import anchored_recursion
+from coordmotion.planner.repair.reduce import row_max, row_min
+from coordmotion.planner.types import Status
 
 #: Joints in a program row: A.jt1..jt4, B.jt1..jt4.
 N_JOINTS = 8

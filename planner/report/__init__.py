@@ -5,10 +5,10 @@ text or data; nothing here runs a stage or writes a file. The contract: docs/cel
 "report.json".
 """
 
-from planner.report.json import SCHEMA_ID, error_dict, json_ready, peaks, report_warnings, to_dict
-from planner.report.junit import CheckedCell, junit_name, to_junit
-from planner.report.reasons import reason_text, reasons_for, warnings_for
-from planner.report.text import binding_text, to_text
+from coordmotion.planner.report.json import SCHEMA_ID, error_dict, json_ready, peaks, report_warnings, to_dict
+from coordmotion.planner.report.junit import CheckedCell, junit_name, to_junit
+from coordmotion.planner.report.reasons import reason_text, reasons_for, warnings_for
+from coordmotion.planner.report.text import binding_text, to_text
 
 __all__ = ["SCHEMA_ID", "CheckedCell", "binding_text", "error_dict", "json_ready", "junit_name", "peaks",
            "reason_text", "reasons_for", "report_warnings", "to_dict", "to_junit", "to_text", "warnings_for"]

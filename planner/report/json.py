@@ -13,9 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
-from limits.checks import peak_rates
-from planner.cell import shown_path, shown_text
-from planner.types import Plan, Repair
+from coordmotion.limits.checks import peak_rates
+from coordmotion.planner.cell import shown_path, shown_text
+from coordmotion.planner.types import Plan, Repair
 
 #: The version of the report objects (docs/cell-format.md 1.1.4); planner/schemas/report.schema.json
 SCHEMA_ID = "coordmotion.report/1.1"

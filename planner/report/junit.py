@@ -13,9 +13,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from xml.sax.saxutils import escape, quoteattr
 
-from planner.cell import shown_path, shown_text
-from planner.report.json import error_dict, to_dict
-from planner.report.text import to_text
+from coordmotion.planner.cell import shown_path, shown_text
+from coordmotion.planner.report.json import error_dict, to_dict
+from coordmotion.planner.report.text import to_text
 
 
 @dataclass(frozen=True)

@@ -7,11 +7,11 @@ what to change; :func:`reasons_for` ranks them (what no timing can fix first).
 
 from __future__ import annotations
 
-from limits.checks import Violation
-from limits.tolerances import GOAL_GAMMA_WARNING_DEG, GOAL_REACHED_MM
-from planner.cell import Cell
-from planner.generator import corrector_off, corrector_radius, goal_mismatch_mm
-from planner.types import RawRun, Trajectory
+from coordmotion.limits.checks import Violation
+from coordmotion.limits.tolerances import GOAL_GAMMA_WARNING_DEG, GOAL_REACHED_MM
+from coordmotion.planner.cell import Cell
+from coordmotion.planner.generator import corrector_off, corrector_radius, goal_mismatch_mm
+from coordmotion.planner.types import RawRun, Trajectory
 
 #: The unit of each violation kind's peak and limit.
 UNIT = {"position": "deg", "velocity": "deg/s", "acceleration": "deg/s^2", "jerk": "deg/s^3",

@@ -8,12 +8,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from limits.checks import Violation
-from limits.models import LIMIT_KEYS
-from planner.cell import Cell
-from planner.report.json import peaks, report_warnings
-from planner.report.reasons import UNIT, body_name
-from planner.types import Plan
+from coordmotion.limits.checks import Violation
+from coordmotion.limits.models import LIMIT_KEYS
+from coordmotion.planner.cell import Cell
+from coordmotion.planner.report.json import peaks, report_warnings
+from coordmotion.planner.report.reasons import UNIT, body_name
+from coordmotion.planner.types import Plan
 
 _LIMIT_UNIT = {"position_min": "deg", "position_max": "deg", "velocity": "deg/s",
                "acceleration": "deg/s^2", "jerk": "deg/s^3"}

@@ -12,7 +12,7 @@ What JSON Schema cannot say stays in the loader alone: position_min < position_m
 max_duration / sample_time, speed * sample_time and the work estimate, and NaN (JSON has no
 NaN; a TOML nan is refused by the loader as "expected a finite number").
 
-    python -m planner.schemas.cell_schema      # rewrite planner/schemas/cell.schema.json
+    python -m coordmotion.planner.schemas.cell_schema      # rewrite planner/schemas/cell.schema.json
 """
 
 from __future__ import annotations
@@ -20,11 +20,11 @@ from __future__ import annotations
 import json
 import math
 
-from limits.models import MODELS
-from planner import cell as c
-from limits.geometry import BODIES
-from planner import controllers as ctl
-from planner.schemas import SCHEMA_DIR
+from coordmotion.limits.models import MODELS
+from coordmotion.planner import cell as c
+from coordmotion.limits.geometry import BODIES
+from coordmotion.planner import controllers as ctl
+from coordmotion.planner.schemas import SCHEMA_DIR
 
 CELL_SCHEMA_FILE = SCHEMA_DIR / "cell.schema.json"
 _REQUIRED_ROBOT = ("model", "task_frame", "start", "goal", "speed", "gain", "integral_time")

@@ -1,6 +1,6 @@
 """Layout sweep: a base cell, axes of its numeric keys, every point checked with repair.
 
-    from planner.sweep import run_sweep
+    from coordmotion.planner.sweep import run_sweep
     outcome = run_sweep("cells/sweeps/paper_b_position.toml", "out/sweep")
 
 One job per module: spec (the sweep file), grid (the points), point (one check -> one row),
@@ -16,11 +16,11 @@ __all__ = ["Axis", "Sweep", "SweepOutcome", "load_sweep", "run_sweep"]
 
 def __getattr__(name: str):
     if name in ("SweepOutcome", "run_sweep"):
-        from planner.sweep import run
+        from coordmotion.planner.sweep import run
 
         return getattr(run, name)
     if name in ("Axis", "Sweep", "load_sweep"):
-        from planner.sweep import spec
+        from coordmotion.planner.sweep import spec
 
         return getattr(spec, name)
-    raise AttributeError(f"module 'planner.sweep' has no attribute {name!r}")
+    raise AttributeError(f"module 'coordmotion.planner.sweep' has no attribute {name!r}")

@@ -19,9 +19,9 @@ import traceback
 from dataclasses import dataclass
 from typing import Callable
 
-from planner import pipeline  # pipeline.plan looked up at each call: a test may replace it
-from planner.cell import CellError, load_cell, shown_path
-from planner.report import CheckedCell
+from coordmotion.planner import pipeline  # pipeline.plan looked up at each call: a test may replace it
+from coordmotion.planner.cell import CellError, load_cell, shown_path
+from coordmotion.planner.report import CheckedCell
 
 #: The JUnit error type (CheckedCell.error_type) of a cell whose worker process died.
 WORKER_DIED = "worker died"
@@ -127,7 +127,7 @@ def check_batch(paths: list[str], *, repair: bool, workers: int, progress: Calla
             raise result.exception from RemoteTraceback(f"\n(in the worker process)\n{result.traceback}")
         done[result.index] = result
 
-    from planner.sweep.engines import run_tasks  # the pool's machinery only where it is used
+    from coordmotion.planner.sweep.engines import run_tasks  # the pool's machinery only where it is used
 
     run_tasks(tasks, on_result, workers)
     cases = []

@@ -21,8 +21,8 @@ from dataclasses import dataclass
 from multiprocessing.connection import wait
 from typing import Any, Callable, Iterable, Protocol
 
-from planner.sweep.grid import Point
-from planner.sweep.point import PointResult, error_result, run_point
+from coordmotion.planner.sweep.grid import Point
+from coordmotion.planner.sweep.point import PointResult, error_result, run_point
 
 OnResult = Callable[[Any], None]
 
@@ -160,9 +160,9 @@ class _Worker:
 #: again; toppra is not imported by the planner, only by the tests as a reference), then
 #: planner.sweep.warm checks a tiny cell (first-call costs). The forkserver
 #: skips a module that is missing, so this list cannot break a sweep.
-WORKER_PRELOAD = ["planner.sweep.one_thread", "planner.sweep.point", "planner.pipeline", "planner.report", "planner.repair",
-                  "planner.repair.retime", "planner.repair.replan", "planner.repair.jerk", "casadi",
-                  "scipy.interpolate", "planner.sweep.warm"]
+WORKER_PRELOAD = ["coordmotion.planner.sweep.one_thread", "coordmotion.planner.sweep.point", "coordmotion.planner.pipeline", "coordmotion.planner.report", "coordmotion.planner.repair",
+                  "coordmotion.planner.repair.retime", "coordmotion.planner.repair.replan", "coordmotion.planner.repair.jerk", "casadi",
+                  "scipy.interpolate", "coordmotion.planner.sweep.warm"]
 
 
 def _context():
@@ -254,7 +254,7 @@ def run_dask(points: Iterable[Point], on_result: OnResult, scheduler: str, worke
         from distributed import Client, LocalCluster
         from distributed import wait as dask_wait
     except ImportError:
-        from planner.cell import CellError
+        from coordmotion.planner.cell import CellError
 
         raise CellError("--scheduler: needs Dask distributed; install it with "
                         "pip install coordmotion[cluster]") from None
@@ -273,7 +273,7 @@ def run_dask(points: Iterable[Point], on_result: OnResult, scheduler: str, worke
             try:
                 client = Client(scheduler, timeout=30)
             except (OSError, TimeoutError, ValueError) as exc:
-                from planner.cell import CellError
+                from coordmotion.planner.cell import CellError
 
                 raise CellError(f"--scheduler: cannot reach a Dask scheduler at {scheduler!r} ({exc})") from None
         try:

@@ -6,8 +6,8 @@ from __future__ import annotations
 import itertools
 from dataclasses import dataclass
 
-from planner.cell import Cell, parse_cell
-from planner.sweep.spec import Sweep, put
+from coordmotion.planner.cell import Cell, parse_cell
+from coordmotion.planner.sweep.spec import Sweep, put
 
 
 @dataclass(frozen=True)

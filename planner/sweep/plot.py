@@ -12,8 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from planner.sweep.point import REASON_CLASSES, PointResult
-from planner.sweep.spec import Sweep
+from coordmotion.planner.sweep.point import REASON_CLASSES, PointResult
+from coordmotion.planner.sweep.spec import Sweep
 
 MAP_SIZE_PX = (1000, 750)
 _DPI = 100

@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 
-from planner.cell import CellError, parse_cell
+from coordmotion.planner.cell import CellError, parse_cell
 
 VERDICTS = ("go", "no-go", "error")
 #: What a no-go point's root cause is, for the map: the arm cannot get there (reach), a joint
@@ -50,8 +50,8 @@ def run_point(index: int, cell_data: dict, cell_path: str, default_name: str) ->
         cell = parse_cell(cell_data, cell_path, default_name)
     except CellError as exc:
         return error_result(index, str(exc))
-    from planner.pipeline import plan
-    from planner.report import to_dict
+    from coordmotion.planner.pipeline import plan
+    from coordmotion.planner.report import to_dict
 
     try:
         return result_of_report(index, to_dict(plan(cell)))

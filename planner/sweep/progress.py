@@ -6,7 +6,7 @@ from __future__ import annotations
 import sys
 import time
 
-from planner.sweep.point import PointResult
+from coordmotion.planner.sweep.point import PointResult
 
 #: Seconds between two plain progress lines.
 PLAIN_PERIOD_S = 10.0

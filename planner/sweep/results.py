@@ -18,9 +18,9 @@ import json
 import os
 from pathlib import Path
 
-from planner.cell import CellError
-from planner.sweep.point import PointResult
-from planner.sweep.spec import Sweep
+from coordmotion.planner.cell import CellError
+from coordmotion.planner.sweep.point import PointResult
+from coordmotion.planner.sweep.spec import Sweep
 
 MARKER = ".coordmotion-sweep.json"
 JOURNAL = ".coordmotion-sweep.journal"

@@ -6,15 +6,15 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from planner.cell import CellError, parse_cell
-from planner.sweep import results as files
-from planner.sweep.engines import default_workers, run_dask, run_pool, run_serial
-from planner.sweep.grid import point_data, points
-from planner.sweep.plot import write_map
-from planner.sweep.point import REASON_CLASSES, PointResult
-from planner.sweep.progress import Progress
-from planner.sweep.spec import Sweep, load_sweep, parse_key_path
-from planner.sweep.toml_out import dumps
+from coordmotion.planner.cell import CellError, parse_cell
+from coordmotion.planner.sweep import results as files
+from coordmotion.planner.sweep.engines import default_workers, run_dask, run_pool, run_serial
+from coordmotion.planner.sweep.grid import point_data, points
+from coordmotion.planner.sweep.plot import write_map
+from coordmotion.planner.sweep.point import REASON_CLASSES, PointResult
+from coordmotion.planner.sweep.progress import Progress
+from coordmotion.planner.sweep.spec import Sweep, load_sweep, parse_key_path
+from coordmotion.planner.sweep.toml_out import dumps
 
 
 @dataclass(frozen=True)
@@ -87,7 +87,7 @@ def plot_axes_of(sweep: Sweep, plot: str | None) -> tuple[int, ...]:
         except CellError:
             path = None
         if path not in by_path:
-            from planner.cell import _suggest
+            from coordmotion.planner.cell import _suggest
 
             raise CellError(f"--plot: {name!r} is not an axis of {sweep.path}" + _suggest(name, keys))
         out.append(by_path[path])

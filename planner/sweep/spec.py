@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 # The cell reader's own wording for numbers, values and close matches: one home for each rule.
-from planner.cell import Cell, CellError, _describe, _Reader, _suggest, parse_cell, unreadable
+from coordmotion.planner.cell import Cell, CellError, _describe, _Reader, _suggest, parse_cell, unreadable
 
 #: Most points a sweep may have: at about a second per point this is a day on a 2-core machine
 #: and an hour on a 50-core cluster; a larger grid is far more likely a typo (steps = 10000).

@@ -6,7 +6,7 @@ scipy and casadi, first-call set-up): about half a second here, on every worker 
 every replacement after a timeout. Paid once in the forkserver, it is inherited by fork.
 """
 
-from planner.sweep.point import run_point
+from coordmotion.planner.sweep.point import run_point
 
 _TINY_CELL = {  # a 30 mm move of both robots together: a go with a re-timed program in ~0.1 s
     "sample_time": 0.002,

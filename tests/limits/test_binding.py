@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from limits.binding import binding, joint_uses
-from limits.checks import PairLimits
-from limits.models import ZD130S
+from coordmotion.limits.binding import binding, joint_uses
+from coordmotion.limits.checks import PairLimits
+from coordmotion.limits.models import ZD130S
 
 
 def test_shares_by_hand():

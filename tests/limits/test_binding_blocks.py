@@ -8,9 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from limits.binding import binding, joint_uses, program_binding
-from limits.checks import PairLimits
-from limits.models import ZD130S
+from coordmotion.limits.binding import binding, joint_uses, program_binding
+from coordmotion.limits.checks import PairLimits
+from coordmotion.limits.models import ZD130S
 
 DT = 0.004
 

@@ -4,8 +4,8 @@ the pace if it is at least BINDING_USE, else no limit does)."""
 
 import numpy as np
 
-from limits.binding import binding
-from limits.tolerances import BINDING_USE
+from coordmotion.limits.binding import binding
+from coordmotion.limits.tolerances import BINDING_USE
 
 
 def by_rows(uses: dict) -> list[dict]:

@@ -10,8 +10,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from limits.checks import PairLimits, StepChecker, Violation, check_program, finite_differences
-from limits.models import ZD130S
+from coordmotion.limits.checks import PairLimits, StepChecker, Violation, check_program, finite_differences
+from coordmotion.limits.models import ZD130S
 
 DEFAULT = ZD130S.default_limits  # velocity 130/130/130/300, acceleration 400/400/400/1000, no jerk
 
@@ -220,7 +220,7 @@ def test_check_program_equals_step_checker_hypothesis(seed):
 
 
 def test_peak_rates_and_the_slack_by_hand():
-    from limits.checks import exceeds, exceeds_share, peak_rates
+    from coordmotion.limits.checks import exceeds, exceeds_share, peak_rates
 
     # one joint steps 1 deg in one 10 ms period, at rest before and after: |v| = 100 deg/s,
     # |a| = 1e4 deg/s^2 (0 -> 100 -> 0), |j| = 2e6 deg/s^3 (the acceleration goes +1e4 -> -1e4)

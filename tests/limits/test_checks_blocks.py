@@ -10,10 +10,10 @@ rest after the program.
 import numpy as np
 import pytest
 
-import limits.checks as checks
-from limits.checks import PairLimits, check_program
-from limits.models import ZD130S
-from limits.tolerances import LIMIT_RELATIVE_SLACK
+import coordmotion.limits.checks as checks
+from coordmotion.limits.checks import PairLimits, check_program
+from coordmotion.limits.models import ZD130S
+from coordmotion.limits.tolerances import LIMIT_RELATIVE_SLACK
 
 D = ZD130S.default_limits
 

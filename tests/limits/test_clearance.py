@@ -5,14 +5,14 @@ import math
 import numpy as np
 import pytest
 
-from limits.clearance import (ArmPlacement, ClearanceFinding, ClearanceStepper, Obstacle, PartBox, Station,
+from coordmotion.limits.clearance import (ArmPlacement, ClearanceFinding, ClearanceStepper, Obstacle, PartBox, Station,
                               clearance_findings, station_distances)
-from limits.distances import box_box, segment_box, segment_segment
-from limits.geometry import NOMINAL_ZD130S, arm_segments, base2za_of
-from limits.kinematics import ik
-from limits.models import ZD130S
-from limits.tolerances import CLEARANCE_EXACT_BAND_MM
-from planner.frames import task2base
+from coordmotion.limits.distances import box_box, segment_box, segment_segment
+from coordmotion.limits.geometry import NOMINAL_ZD130S, arm_segments, base2za_of
+from coordmotion.limits.kinematics import ik
+from coordmotion.limits.models import ZD130S
+from coordmotion.limits.tolerances import CLEARANCE_EXACT_BAND_MM
+from coordmotion.planner.frames import task2base
 
 LINKS = ZD130S.links
 DT = 0.001

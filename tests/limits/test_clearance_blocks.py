@@ -8,10 +8,10 @@ first breach is placed on both sides of a block edge.
 import numpy as np
 import pytest
 
-import limits.clearance as clearance
-from limits.clearance import ArmPlacement, Obstacle, Station, clearance_findings, clearance_violations
-from limits.geometry import NOMINAL_ZD130S
-from limits.models import ZD130S
+import coordmotion.limits.clearance as clearance
+from coordmotion.limits.clearance import ArmPlacement, Obstacle, Station, clearance_findings, clearance_violations
+from coordmotion.limits.geometry import NOMINAL_ZD130S
+from coordmotion.limits.models import ZD130S
 
 DT = 0.001
 FAR = np.eye(4)

@@ -9,9 +9,9 @@ stepper's findings the whole-program ones.
 import numpy as np
 import pytest
 
-from limits.clearance import (ClearanceStepper, Obstacle, PartBox, RowDistances, Station, clearance_findings,
+from coordmotion.limits.clearance import (ClearanceStepper, Obstacle, PartBox, RowDistances, Station, clearance_findings,
                               station_distances)
-from limits.geometry import arm_segments
+from coordmotion.limits.geometry import arm_segments
 from tests.station import paper_station_cell
 
 ROWS = 1500

@@ -14,13 +14,13 @@ import math
 import numpy as np
 import pytest
 
-import limits.clearance as clearance
-from limits.clearance import (ArmPlacement, ClearanceStepper, Obstacle, PartBox, Station, clearance_findings,
+import coordmotion.limits.clearance as clearance
+from coordmotion.limits.clearance import (ArmPlacement, ClearanceStepper, Obstacle, PartBox, Station, clearance_findings,
                               clearance_violations)
-from limits.geometry import NOMINAL_ZD130S
-from limits.models import ZD130S
-from planner.cell import load_cell
-from planner.raw import generate_raw
+from coordmotion.limits.geometry import NOMINAL_ZD130S
+from coordmotion.limits.models import ZD130S
+from coordmotion.planner.cell import load_cell
+from coordmotion.planner.raw import generate_raw
 from tests.first_principles import read_csv
 from tests.helpers import CELLS_DIR
 from tests.station import paper_station_cell

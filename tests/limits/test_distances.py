@@ -11,7 +11,7 @@ import math
 import numpy as np
 import pytest
 
-from limits.distances import (box_box, box_gap, level_box_box, point_box, segment_box, segment_segment,
+from coordmotion.limits.distances import (box_box, box_gap, level_box_box, point_box, segment_box, segment_segment,
                               vertical_segment_box)
 
 CASES = 300

@@ -9,7 +9,7 @@ move, segments inside a box, boxes that overlap.
 import numpy as np
 import pytest
 
-from limits.distances import (box_box, box_box_scalar, level_box_box, level_box_box_scalar, segment_box,
+from coordmotion.limits.distances import (box_box, box_box_scalar, level_box_box, level_box_box_scalar, segment_box,
                               segment_box_scalar, segment_segment, segment_segment_scalar, vertical_segment_box,
                               vertical_segment_box_scalar)
 

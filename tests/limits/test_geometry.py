@@ -5,10 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from limits.geometry import BODIES, NOMINAL_ZD130S, SOURCE_CELL_GEOMETRY, ArmGeometry, arm_segments, base2za_of
-from limits.kinematics import fk
-from limits.models import ZD130S
-from planner.frames import base2task
+from coordmotion.limits.geometry import BODIES, NOMINAL_ZD130S, SOURCE_CELL_GEOMETRY, ArmGeometry, arm_segments, base2za_of
+from coordmotion.limits.kinematics import fk
+from coordmotion.limits.models import ZD130S
+from coordmotion.planner.frames import base2task
 
 LINKS = ZD130S.links
 

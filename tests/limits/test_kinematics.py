@@ -12,8 +12,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from limits.kinematics import IKStatus, fk, fk_scalar, ik, ik_scalar
-from limits.models import ZD130S
+from coordmotion.limits.kinematics import IKStatus, fk, fk_scalar, ik, ik_scalar
+from coordmotion.limits.models import ZD130S
 
 LINKS = ZD130S.links
 L1, L2, L3, L4, L5, L6 = 1250.0, 1450.0, 300.0, 940.0, 255.0, 300.0

@@ -16,8 +16,8 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from limits.models import LIMIT_KEYS, MODELS, SOURCE_CELL
-from planner.cell import MIN_START_DISTANCE_MM, Cell, CellError, RobotTask, load_cell, parse_cell
+from coordmotion.limits.models import LIMIT_KEYS, MODELS, SOURCE_CELL
+from coordmotion.planner.cell import MIN_START_DISTANCE_MM, Cell, CellError, RobotTask, load_cell, parse_cell
 
 ROOT = Path(__file__).resolve().parents[2]
 BAD = ROOT / "tests" / "fixtures" / "bad"
@@ -498,7 +498,7 @@ def test_a_non_utf8_file_name_gives_an_escaped_default_name(tmp_path):
 
 
 def test_work_estimate_by_hand():
-    from planner.cell import estimate_work
+    from coordmotion.planner.cell import estimate_work
 
     doc = _slow_doc()  # 0.01 s, max_duration 600 s (default), both 20 mm at 5 mm/s
     work = estimate_work(parse_cell(doc, "cell.toml", "cell"))

@@ -10,8 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from planner.cell import CellError, load_cell
-from planner.schemas.cell_schema import CELL_SCHEMA_FILE, cell_schema_text
+from coordmotion.planner.cell import CellError, load_cell
+from coordmotion.planner.schemas.cell_schema import CELL_SCHEMA_FILE, cell_schema_text
 from tests.helpers import ROOT
 
 BAD = sorted((ROOT / "tests" / "fixtures" / "bad").glob("*.toml"))
@@ -56,7 +56,7 @@ def _expected_key(path: Path) -> str | None:
 
 def test_the_committed_schema_is_the_generated_one():
     assert CELL_SCHEMA_FILE.read_text(encoding="utf-8") == cell_schema_text(), \
-        "run python -m planner.schemas.cell_schema and commit planner/schemas/cell.schema.json"
+        "run python -m coordmotion.planner.schemas.cell_schema and commit planner/schemas/cell.schema.json"
 
 
 @pytest.mark.parametrize("path", GOOD, ids=lambda p: p.name)

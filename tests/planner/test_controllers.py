@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from planner.cell import CellError, parse_controllers, parse_payload, parse_tool
-from planner.controllers import DEFAULT_HANDSHAKE, Handshake
+from coordmotion.planner.cell import CellError, parse_controllers, parse_payload, parse_tool
+from coordmotion.planner.controllers import DEFAULT_HANDSHAKE, Handshake
 from tests.helpers import ROOT
 
 GOOD = {"ready_out": 5, "ready_in": 1005, "done_out": 6}
@@ -102,7 +102,7 @@ done_out = 6
 
 
 def _load(tmp_path, text):
-    from planner.cell import load_cell
+    from coordmotion.planner.cell import load_cell
 
     path = tmp_path / "cell.toml"
     path.write_text(text, encoding="utf-8")

@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import cli
-from planner.generator import CoordinatedGenerator, RobotMotion, corrector_spectral_radius
+from coordmotion import cli
+from coordmotion.planner.generator import CoordinatedGenerator, RobotMotion, corrector_spectral_radius
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from planner.frames import base2task, task2base, task2base_scalar
+from coordmotion.planner.frames import base2task, task2base, task2base_scalar
 
 PAPER_A = [1800.0, -200.0, 1100.0, 0.0]  # robot A's task frame in the paper cell
 

@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 
-from planner.frames import task2base, task2base_scalar_of
+from coordmotion.planner.frames import task2base, task2base_scalar_of
 
 
 def test_bound_form_equals_the_vectorised_one_on_random_frames():

@@ -14,8 +14,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from planner.cell import load_cell, parse_cell
-from planner.raw import generate_raw
+from coordmotion.planner.cell import load_cell, parse_cell
+from coordmotion.planner.raw import generate_raw
 
 L1, L2, L3, L4, L5, L6 = 1250.0, 1450.0, 300.0, 940.0, 255.0, 300.0  # spec, Table 1
 SPEC_TOLERANCE_MM = 0.5
@@ -261,7 +261,7 @@ def test_paper_cell_invariants(paper):
 def test_paper_cell_check_is_go_with_the_rigid_length_repair_and_the_gamma_warning(paper_cell_path, capsys):
     import json
 
-    import cli
+    from coordmotion import cli
 
     assert cli.main(["check", str(paper_cell_path), "--json", "--quiet"]) == 0
     report = json.loads(capsys.readouterr().out)

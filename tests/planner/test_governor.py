@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from planner.cell import load_cell
-from planner.governor import OVERRIDE_RATE
-from planner.online import OnlineStepper
+from coordmotion.planner.cell import load_cell
+from coordmotion.planner.governor import OVERRIDE_RATE
+from coordmotion.planner.online import OnlineStepper
 
 ROOT = Path(__file__).resolve().parents[2]
 CELLS = sorted((ROOT / "cells").glob("*.toml"))

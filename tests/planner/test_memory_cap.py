@@ -17,7 +17,7 @@ import time
 
 import pytest
 
-from planner.cell import BYTES_PER_SAMPLE
+from coordmotion.planner.cell import BYTES_PER_SAMPLE
 from tests.helpers import PAPER_CELL, ROOT
 
 #: The address-space limit of the limited runs: room for the interpreter, numpy and the paper
@@ -96,8 +96,8 @@ def test_a_cell_that_fits_still_runs_under_the_limit(tmp_path):
 
 _PEAK_CHILD = r"""
 import json, resource, sys
-from planner.cell import load_cell, estimate_work
-from planner.pipeline import plan
+from coordmotion.planner.cell import load_cell, estimate_work
+from coordmotion.planner.pipeline import plan
 
 def vm(key):
     for line in open("/proc/self/status"):

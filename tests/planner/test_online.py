@@ -10,8 +10,8 @@ import tomllib
 import numpy as np
 import pytest
 
-from planner.cell import load_cell, parse_cell
-from planner.online import OnlineStepper
+from coordmotion.planner.cell import load_cell, parse_cell
+from coordmotion.planner.online import OnlineStepper
 
 L1, L2, L3, L4, L5, L6 = 1250.0, 1450.0, 300.0, 940.0, 255.0, 300.0  # spec, Table 1
 

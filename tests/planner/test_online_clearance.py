@@ -8,9 +8,9 @@ of 50 mm, each first at a different time; the conveyor comes near but keeps it.
 import numpy as np
 import pytest
 
-from limits.clearance import clearance_violations, station_distances
-from planner.online import OnlineStepper
-from planner.raw import generate_raw
+from coordmotion.limits.clearance import clearance_violations, station_distances
+from coordmotion.planner.online import OnlineStepper
+from coordmotion.planner.raw import generate_raw
 from tests.station import CLEARANCE_MM, paper_station_cell
 
 

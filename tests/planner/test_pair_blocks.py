@@ -9,10 +9,10 @@ every row, np.linalg.norm of the TCP-TCP vector): the same float operations, so 
 import numpy as np
 import pytest
 
-import planner.pair as pair
-from limits.kinematics import fk, ik
-from planner.cell import load_cell
-from planner.frames import base2task, task2base
+import coordmotion.planner.pair as pair
+from coordmotion.limits.kinematics import fk, ik
+from coordmotion.planner.cell import load_cell
+from coordmotion.planner.frames import base2task, task2base
 from tests.helpers import PAPER_CELL
 
 

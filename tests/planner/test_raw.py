@@ -8,8 +8,8 @@ import tomllib
 import numpy as np
 import pytest
 
-from planner.cell import load_cell, parse_cell
-from planner.raw import generate_raw
+from coordmotion.planner.cell import load_cell, parse_cell
+from coordmotion.planner.raw import generate_raw
 from tests.helpers import ROOT, random_cell_text
 
 CELLS = sorted((ROOT / "cells").glob("*.toml")) + sorted((ROOT / "tests" / "fixtures" / "good").glob("*.toml"))

@@ -12,9 +12,9 @@ from array import array
 import numpy as np
 import pytest
 
-from planner.cell import load_cell
-from planner.generator import CoordinatedGenerator, RobotMotion, motions_in_za, run_batch
-from planner.raw import generate_raw, max_steps
+from coordmotion.planner.cell import load_cell
+from coordmotion.planner.generator import CoordinatedGenerator, RobotMotion, motions_in_za, run_batch
+from coordmotion.planner.raw import generate_raw, max_steps
 
 
 def online_rows(motions, dt: float, steps: int) -> tuple[np.ndarray, CoordinatedGenerator, bool]:

@@ -12,7 +12,7 @@ from array import array
 import numpy as np
 import pytest
 
-from planner.generator import CoordinatedGenerator, RobotMotion, run_batch
+from coordmotion.planner.generator import CoordinatedGenerator, RobotMotion, run_batch
 
 
 def online(gen: CoordinatedGenerator, steps: int) -> np.ndarray:

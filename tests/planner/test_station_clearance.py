@@ -16,7 +16,7 @@ import tomllib
 import numpy as np
 import pytest
 
-import cli
+from coordmotion import cli
 from tests.first_principles import LINKS, base_to_task, fk_spec, read_csv
 from tests.helpers import FAST_CELL, without_extra_files
 

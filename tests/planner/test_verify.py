@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import cli
+from coordmotion import cli
 from tests.helpers import PAPER_CELL as PAPER
 
 
@@ -46,7 +46,7 @@ def test_the_written_program_verifies(planned, capsys):
 def test_a_program_csv_is_read_only_as_far_as_its_rows_can_need(tmp_path):
     import pytest
 
-    from planner.export import CSV_COLUMNS, MAX_CSV_ROW_BYTES, read_program_csv
+    from coordmotion.planner.export import CSV_COLUMNS, MAX_CSV_ROW_BYTES, read_program_csv
 
     row = ",".join(["0.0"] * len(CSV_COLUMNS)) + "\n"
     csv = tmp_path / "p.csv"
@@ -60,7 +60,7 @@ def test_a_program_csv_is_read_only_as_far_as_its_rows_can_need(tmp_path):
 
 
 def test_a_long_bad_value_in_a_csv_is_echoed_short(tmp_path, capsys):
-    from planner.export import CSV_COLUMNS
+    from coordmotion.planner.export import CSV_COLUMNS
 
     csv = tmp_path / "p.csv"
     csv.write_text(",".join(CSV_COLUMNS) + "\n" + ",".join(["y" * 100_000] + ["0"] * 16) + "\n")

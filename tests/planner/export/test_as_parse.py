@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from planner.export import as_parse
+from coordmotion.planner.export import as_parse
 
 GOOD = """.PROGRAM cell_a1234567()
   ; Generated for cell 'x', robot A (zd130s); wrapped

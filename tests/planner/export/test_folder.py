@@ -11,8 +11,8 @@ from pathlib import Path
 
 import pytest
 
-import cli
-from planner import export
+from coordmotion import cli
+from coordmotion.planner import export
 from tests.helpers import CLI_WITHOUT_EXTRA_FILES, ROOT
 
 SLOW = ROOT / "tests" / "fixtures" / "good" / "slow_pair.toml"
@@ -137,12 +137,12 @@ def test_plan_refuses_a_foreign_folder_before_any_work(capsys, tmp_path, monkeyp
     out = tmp_path / "mine"
     out.mkdir()
     (out / "notes.txt").write_text("x")
-    import planner.pipeline
+    import coordmotion.planner.pipeline
 
     def no_planning(*args, **kwargs):  # the refusal comes first, not after minutes of work
         raise AssertionError("planned although the folder cannot be written")
 
-    monkeypatch.setattr(planner.pipeline, "plan", no_planning)
+    monkeypatch.setattr(coordmotion.planner.pipeline, "plan", no_planning)
     assert cli.main(["plan", str(SLOW), "--out", str(out), "--quiet"]) == 2
     assert "--force" in capsys.readouterr().err
 

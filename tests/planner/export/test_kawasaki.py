@@ -14,15 +14,15 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-import cli
-from limits.kinematics import fk
-from planner.export import as_parse, kawasaki
-from planner.cell import load_cell, most_rows, parse_controllers
-from planner.controllers import Payload, Tool
-from planner.export import read_program_csv
-from planner.pair import tcp_of_joints
-from planner.raw import generate_raw
-from planner.types import Plan, RawRun, Trajectory
+from coordmotion import cli
+from coordmotion.limits.kinematics import fk
+from coordmotion.planner.export import as_parse, kawasaki
+from coordmotion.planner.cell import load_cell, most_rows, parse_controllers
+from coordmotion.planner.controllers import Payload, Tool
+from coordmotion.planner.export import read_program_csv
+from coordmotion.planner.pair import tcp_of_joints
+from coordmotion.planner.raw import generate_raw
+from coordmotion.planner.types import Plan, RawRun, Trajectory
 from tests.helpers import ROOT
 
 PAPER_CELL = ROOT / "cells" / "paper_table2.toml"

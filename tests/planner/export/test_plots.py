@@ -9,12 +9,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from planner.export import plots
-from planner.cell import load_cell
-from planner.export import extra_files
-from planner.pair import tcp_of_joints
-from planner.raw import generate_raw
-from planner.types import Plan, RawRun, Trajectory
+from coordmotion.planner.export import plots
+from coordmotion.planner.cell import load_cell
+from coordmotion.planner.export import extra_files
+from coordmotion.planner.pair import tcp_of_joints
+from coordmotion.planner.raw import generate_raw
+from coordmotion.planner.types import Plan, RawRun, Trajectory
 from tests.helpers import ROOT
 
 PAPER_CELL = ROOT / "cells" / "paper_table2.toml"
@@ -79,7 +79,7 @@ def test_go_and_no_go_figures_are_pngs_and_repeatable(cell):
 
 
 def test_import_does_not_load_matplotlib():
-    code = "import sys; import planner.export.plots; print('matplotlib' in sys.modules)"
+    code = "import sys; import coordmotion.planner.export.plots; print('matplotlib' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
 

@@ -18,11 +18,11 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from limits.clearance import Obstacle
-from planner.export import plots
-from planner.export.folder import MARKER, plan_files, write_folder
-from planner.raw import generate_raw
-from planner.types import Plan
+from coordmotion.limits.clearance import Obstacle
+from coordmotion.planner.export import plots
+from coordmotion.planner.export.folder import MARKER, plan_files, write_folder
+from coordmotion.planner.raw import generate_raw
+from coordmotion.planner.types import Plan
 from tests.helpers import ROOT
 from tests.station import CLEARANCE_MM, PALLET_TOP_MM, paper_station_cell, paper_station_text
 
@@ -164,10 +164,10 @@ def test_plan_writes_clearance_png_and_lists_it(station_plan, pictures, tmp_path
 
 
 def test_check_of_a_station_cell_does_not_load_matplotlib(tmp_path):
-    # plots now import limits.clearance; check itself must still never import the plotting stack
+    # plots now import coordmotion.limits.clearance; check itself must still never import the plotting stack
     cell = tmp_path / "station.toml"
     cell.write_text(paper_station_text(), encoding="utf-8")
-    code = ("import contextlib, io, sys; import cli\n"
+    code = ("import contextlib, io, sys; from coordmotion import cli\n"
             "with contextlib.redirect_stdout(io.StringIO()):\n"
             f"    status = cli.main(['check', {str(cell)!r}, '--no-repair'])\n"
             "print(status, 'matplotlib' in sys.modules)")

@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from limits.checks import Violation
-from limits.geometry import NOMINAL_ZD130S, arm_segments, base2za_of
-from limits.models import Links
-from planner.repair.clearance import BODY_ENDS, arm_points, separation_of_hulls
-from planner.report.reasons import clearance_pairs_text, violation_words
+from coordmotion.limits.checks import Violation
+from coordmotion.limits.geometry import NOMINAL_ZD130S, arm_segments, base2za_of
+from coordmotion.limits.models import Links
+from coordmotion.planner.repair.clearance import BODY_ENDS, arm_points, separation_of_hulls
+from coordmotion.planner.report.reasons import clearance_pairs_text, violation_words
 
 ca = pytest.importorskip("casadi")
 

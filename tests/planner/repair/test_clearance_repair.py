@@ -23,7 +23,7 @@ import tomllib
 import numpy as np
 import pytest
 
-import cli
+from coordmotion import cli
 from tests.first_principles import LINKS, base_to_task, read_csv, recheck
 from tests.helpers import FAST_CELL, without_extra_files
 
@@ -374,10 +374,10 @@ def test_arms_too_close_mid_path_are_bent_apart(tmp_path):
 def test_a_re_planned_program_still_too_close_is_a_no_go_in_the_re_plans_words(tmp_path, monkeypatch):
     # the verification is the judge: make it find the part too close on the timed program (as it
     # would between the path's samples) and the plan must say no path was found, naming the part
-    import planner.repair.run as run_mod
-    from limits.checks import Violation
-    from planner.cell import load_cell
-    from planner.pipeline import plan
+    import coordmotion.planner.repair.run as run_mod
+    from coordmotion.limits.checks import Violation
+    from coordmotion.planner.cell import load_cell
+    from coordmotion.planner.pipeline import plan
 
     real = run_mod.verify_program
     monkeypatch.setattr(run_mod, "verify_program", lambda cell, program: real(cell, program) + [

@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from limits.clearance import Obstacle, PartBox
-from limits.distances import box_box, segment_box
-from planner.repair.clearance import flange_vertices, part_vertices, separation
+from coordmotion.limits.clearance import Obstacle, PartBox
+from coordmotion.limits.distances import box_box, segment_box
+from coordmotion.planner.repair.clearance import flange_vertices, part_vertices, separation
 
 ca = pytest.importorskip("casadi")
 

@@ -15,7 +15,7 @@ import tomllib
 import numpy as np
 import pytest
 
-import cli
+from coordmotion import cli
 from tests.first_principles import limits_of, optimum_of_raw, pace_use_of_program, read_csv, recheck
 from tests.helpers import without_extra_files
 
@@ -192,7 +192,7 @@ def test_a_micrometre_tolerance_is_kept_between_the_samples(planned):
 
 
 def test_binding_names_the_programmed_speed_of_the_brisk_cell(planned):
-    from planner.report import binding_text
+    from coordmotion.planner.report import binding_text
 
     _, folder, report = planned["brisk-1ms"]
     entries = report["final"]["binding"]
@@ -209,7 +209,7 @@ def test_binding_names_the_programmed_speed_of_the_brisk_cell(planned):
 
 
 def test_binding_words_leave_out_entries_that_round_to_zero():
-    from planner.report import binding_text
+    from coordmotion.planner.report import binding_text
 
     entries = [{"robot": None, "joint": None, "kind": "pace", "share": 0.996},
                {"robot": "B", "joint": 4, "kind": "acceleration", "share": 0.004}]

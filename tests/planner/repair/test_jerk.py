@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from planner.repair.jerk import jerk_limited
-from planner.repair.retime import retime
+from coordmotion.planner.repair.jerk import jerk_limited
+from coordmotion.planner.repair.retime import retime
 from tests.helpers import ACC, VEL, assert_program, corner_path, fd, line, synthetic
 
 JERK = np.array([4000.0, 4000, 4000, 10000] * 2)
@@ -137,8 +137,8 @@ def test_a_stop_before_a_fast_tail_costs_what_its_ramps_cost(last_step):
 def test_the_untightened_profile_bounds_every_window_from_below():
     # the window search skips a window whose untightened T + W is not below the best verified
     # program; that is sound only if tightening and sampling never make a program shorter
-    from planner.repair import jerk as jm
-    from planner.repair import retime as rt
+    from coordmotion.planner.repair import jerk as jm
+    from coordmotion.planner.repair import retime as rt
 
     path, grid = corner_path()
     pace = rt.check_pace(1.0, grid.size - 1)

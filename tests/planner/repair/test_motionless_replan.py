@@ -7,10 +7,10 @@ import json
 
 import numpy as np
 
-import cli
-from planner.cell import load_cell
-from planner.repair.replan import replan_clearance, replan_ranges
-from planner.types import Status
+from coordmotion import cli
+from coordmotion.planner.cell import load_cell
+from coordmotion.planner.repair.replan import replan_clearance, replan_ranges
+from coordmotion.planner.types import Status
 
 # B's base 582 mm from A's: the arms overlap where they stand, and nothing moves
 MOTIONLESS_OVERLAP = """\

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from limits.tolerances import PACE_MAX
-from planner.repair.pace import pace_cap, pace_use, raw_speeds, speed_caps
+from coordmotion.limits.tolerances import PACE_MAX
+from coordmotion.planner.repair.pace import pace_cap, pace_use, raw_speeds, speed_caps
 
 
 def test_raw_speeds_are_chords_per_raw_second():

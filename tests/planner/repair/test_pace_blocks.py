@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from planner.repair import pace
+from coordmotion.planner.repair import pace
 
 
 def _whole(paths, dt, path_s, grid_s, raw_speed, programmed):

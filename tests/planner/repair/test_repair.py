@@ -7,11 +7,11 @@ import json
 import numpy as np
 import pytest
 
-import cli
-from limits.checks import PairLimits
-from limits.models import ZD130S
-from planner.repair.branches import choose_branches
-from planner.repair.rigid import rigid_length
+from coordmotion import cli
+from coordmotion.limits.checks import PairLimits
+from coordmotion.limits.models import ZD130S
+from coordmotion.planner.repair.branches import choose_branches
+from coordmotion.planner.repair.rigid import rigid_length
 from tests.first_principles import optimum_of_raw, read_csv, recheck
 from tests.helpers import ROOT, without_extra_files
 

@@ -8,7 +8,7 @@ import json
 import numpy as np
 import pytest
 
-import cli
+from coordmotion import cli
 from tests.first_principles import read_csv, recheck
 from tests.helpers import ROOT, without_extra_files
 

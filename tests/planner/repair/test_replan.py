@@ -16,10 +16,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from limits.kinematics import IKStatus, fk, ik
-from planner.cell import load_cell
-from planner.frames import base2task, task2base
-from planner.repair.replan import Replanned, replan_ranges
+from coordmotion.limits.kinematics import IKStatus, fk, ik
+from coordmotion.planner.cell import load_cell
+from coordmotion.planner.frames import base2task, task2base
+from coordmotion.planner.repair.replan import Replanned, replan_ranges
 from tests.helpers import PAPER_CELL
 
 CELL_FILE = PAPER_CELL

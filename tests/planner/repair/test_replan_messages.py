@@ -8,8 +8,8 @@ import shutil
 
 import numpy as np
 
-import cli
-from planner.repair.replan import _describe_leaks, _Leak
+from coordmotion import cli
+from coordmotion.planner.repair.replan import _describe_leaks, _Leak
 from tests.helpers import ROOT
 
 PAPER = ROOT / "cells" / "paper_table2.toml"

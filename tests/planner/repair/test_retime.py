@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from planner.repair.retime import optimal_duration, retime
+from coordmotion.planner.repair.retime import optimal_duration, retime
 from tests.helpers import ACC, VEL, assert_program, corner_path, fd, line, synthetic
 
 # --- the checker itself must be able to fail --------------------------------------------------
@@ -168,12 +168,12 @@ def test_smooth_path_is_timed_as_fast_as_toppra_and_the_textbook_optimum(seed):
 
 @pytest.mark.parametrize("n", [2, 3, 5, 200])
 def test_path_interpolant_equals_scipys_cubic_hermite_with_the_same_slopes(n):
-    """planner.repair.retime's numpy cubic against scipy's CubicHermiteSpline given the slopes the
+    """coordmotion.planner.repair.retime's numpy cubic against scipy's CubicHermiteSpline given the slopes the
     docstring states (three-point inside, 0 beside a still piece, PCHIP's at the ends): the same
     coefficients, values and first derivatives to round-off, through every sample."""
     from scipy.interpolate import CubicHermiteSpline, PchipInterpolator
 
-    from planner.repair.retime import pchip_path
+    from coordmotion.planner.repair.retime import pchip_path
 
     rng = np.random.default_rng(n)
     grid = np.cumsum(rng.uniform(0.1, 1.0, n))

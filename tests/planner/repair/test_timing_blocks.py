@@ -11,13 +11,13 @@ import tracemalloc
 import numpy as np
 import pytest
 
-from limits.checks import peak_rates
-from planner.repair import grid as grid_mod
-from planner.repair import optimal as optimal_mod
-from planner.repair import path as path_mod
-from planner.repair.path import pchip_path, piece_bounds
-from planner.repair.recursion import anchored_recursion
-from planner.repair.retime import optimal_duration, path_interpolant, program_peaks, retime
+from coordmotion.limits.checks import peak_rates
+from coordmotion.planner.repair import grid as grid_mod
+from coordmotion.planner.repair import optimal as optimal_mod
+from coordmotion.planner.repair import path as path_mod
+from coordmotion.planner.repair.path import pchip_path, piece_bounds
+from coordmotion.planner.repair.recursion import anchored_recursion
+from coordmotion.planner.repair.retime import optimal_duration, path_interpolant, program_peaks, retime
 from tests.helpers import ACC, VEL, corner_path, synthetic
 
 # --- the anchored recursion is the plain loop ---------------------------------------------------
@@ -199,7 +199,7 @@ def test_static_cap_skips_only_where_no_crossing_can_fall_below_the_cap(monkeypa
     """_static_cap against min(xs, least crossing) formed for every interval, bit for bit: random
     line tables, with caps put on a crossing of each interval and a few ulps either side of it
     (the cases the skip must not mistake), and caps far below every crossing (skipped)."""
-    from planner.repair import topp
+    from coordmotion.planner.repair import topp
 
     rng = np.random.default_rng(7)
     g, p, q = 400, 12, 13

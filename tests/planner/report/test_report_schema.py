@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pytest
 
-import cli
+from coordmotion import cli
 from tests.helpers import ROOT
 
 GOOD = ROOT / "tests" / "fixtures" / "good"
@@ -282,16 +282,16 @@ def report_validator():
 
 
 def test_every_report_of_this_process_is_validated_by_the_conftest_wrapper(report_validator):
-    import planner.export.folder
-    import planner.report
-    import planner.report.json
-    import planner.report.junit
+    import coordmotion.planner.export.folder
+    import coordmotion.planner.report
+    import coordmotion.planner.report.json
+    import coordmotion.planner.report.junit
 
     # the wrapper of tests/conftest.py is what to_dict is, wherever it was imported from
-    assert hasattr(planner.report.to_dict, "__wrapped__")
-    assert planner.export.folder.to_dict is planner.report.to_dict
-    assert planner.report.json.to_dict is planner.report.to_dict is planner.report.junit.to_dict
-    assert hasattr(planner.report.junit.error_dict, "__wrapped__")
+    assert hasattr(coordmotion.planner.report.to_dict, "__wrapped__")
+    assert coordmotion.planner.export.folder.to_dict is coordmotion.planner.report.to_dict
+    assert coordmotion.planner.report.json.to_dict is coordmotion.planner.report.to_dict is coordmotion.planner.report.junit.to_dict
+    assert hasattr(coordmotion.planner.report.junit.error_dict, "__wrapped__")
 
 
 def test_the_schema_refuses_a_report_that_breaks_the_contract(report_validator, slow_dir):

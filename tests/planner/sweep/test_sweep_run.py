@@ -21,16 +21,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import cli
-from planner.cell import CellError, load_cell, parse_cell
-from planner.pipeline import plan
-from planner.report import to_dict
-from planner.sweep import load_sweep, run_sweep
-from planner.sweep.engines import run_pool
-from planner.sweep.grid import points
-from planner.sweep.plot import MAP_SIZE_PX
-from planner.sweep.point import result_of_report, worst_use
-from planner.sweep.results import JOURNAL, MARKER, open_folder
+from coordmotion import cli
+from coordmotion.planner.cell import CellError, load_cell, parse_cell
+from coordmotion.planner.pipeline import plan
+from coordmotion.planner.report import to_dict
+from coordmotion.planner.sweep import load_sweep, run_sweep
+from coordmotion.planner.sweep.engines import run_pool
+from coordmotion.planner.sweep.grid import points
+from coordmotion.planner.sweep.plot import MAP_SIZE_PX
+from coordmotion.planner.sweep.point import result_of_report, worst_use
+from coordmotion.planner.sweep.results import JOURNAL, MARKER, open_folder
 from tests.helpers import ROOT, tiny_cell_text
 
 
@@ -360,8 +360,8 @@ def test_a_script_without_the_main_guard_stops_with_advice_not_error_rows(four, 
 def test_progress_on_a_terminal_is_a_bar_with_the_counts():
     import io
 
-    from planner.sweep.point import error_result
-    from planner.sweep.progress import Progress
+    from coordmotion.planner.sweep.point import error_result
+    from coordmotion.planner.sweep.progress import Progress
 
     class Terminal(io.StringIO):
         def isatty(self):
@@ -377,9 +377,9 @@ def test_progress_on_a_terminal_is_a_bar_with_the_counts():
 
 
 def test_more_than_two_axes_map_the_best_over_the_others(tmp_path):
-    from planner.sweep.plot import best_grid
-    from planner.sweep.point import PointResult
-    from planner.sweep.run import plot_axes_of
+    from coordmotion.planner.sweep.plot import best_grid
+    from coordmotion.planner.sweep.point import PointResult
+    from coordmotion.planner.sweep.run import plot_axes_of
 
     body = ('cell = "tiny.toml"\n[[axis]]\nkey = "robots.B.goal[0]"\nvalues = [30.0, 31.5]\n'
             '[[axis]]\nkey = "robots.B.speed"\nvalues = [50.0, 100.0, 150.0]\n'

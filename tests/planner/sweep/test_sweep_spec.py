@@ -12,9 +12,9 @@ from pathlib import Path
 
 import pytest
 
-from planner.cell import CellError, parse_cell
-from planner.sweep.grid import points
-from planner.sweep.spec import MAX_POINTS, load_sweep
+from coordmotion.planner.cell import CellError, parse_cell
+from coordmotion.planner.sweep.grid import points
+from coordmotion.planner.sweep.spec import MAX_POINTS, load_sweep
 from tests.helpers import ROOT
 
 PAPER = ROOT / "cells" / "paper_table2.toml"
