@@ -37,7 +37,7 @@ def report_html(plan) -> str:
     report = to_dict(plan)
     return "".join([
         page_head(f"{_verdict_word(report)} {report['cell']} - coordmotion"),
-        report_head(report),
+        report_head(report, plan.binding),
         _viewer_markup(),
         report_section(plan, report),
         *viewer_scripts(plan, report),
@@ -88,8 +88,9 @@ def _verdict_word(report: dict) -> str:
     return {"go": "GO", "no-go": "NO-GO"}.get(report["verdict"], report["verdict"].upper())
 
 
-def report_head(report: dict) -> str:
-    """The verdict, the durations, what sets the cycle time, the reasons and the warnings."""
+def report_head(report: dict, binding=()) -> str:
+    """The verdict, the durations, what sets the cycle time (``binding``: the plan's typed
+    final.binding entries, worded by the report), the reasons and the warnings."""
     e = html.escape
     verdict = _verdict_word(report)
     raw = report["raw"]
@@ -99,8 +100,8 @@ def report_head(report: dict) -> str:
              f"<h1><span id=\"verdict\">{e(verdict)}</span> {e(report['cell'])}</h1>"
              f"<p>{e(report['file'])}: {e(duration)}</p>"]
     final = report["final"]
-    if final.get("binding"):
-        parts.append(f"<p class=\"binding\">{e(binding_text(final['binding']))}</p>")
+    if binding:
+        parts.append(f"<p class=\"binding\">{e(binding_text(binding))}</p>")
     parts.append("</header><main class=\"report\">")
     parts.append(_list("Reasons", report["reasons"], "reasons"))
     parts.append(_list("Warnings", report["warnings"], "warnings"))
