@@ -167,7 +167,9 @@ class TimingFailure:
     stopped there); ``still_breaking``: how many limits the last sampled program broke;
     ``limit_scale_floor``: the tightest limit scale tried; ``pace_overrun``: the largest use of
     the pace cap (TCP speed over its cap) a row kept after every round of lowering the cap where
-    rows were over it (None: the pace cap was not what stopped it).
+    rows were over it (None: the pace cap was not what stopped it); ``too_long_s``: the duration
+    (s) of a timing that was found but is longer than max_duration, or with ``optimum_too_long``
+    the time-optimal duration of the path itself (so no timing can fit).
     """
 
     kind: "RepairKind"
@@ -177,6 +179,8 @@ class TimingFailure:
     still_breaking: int
     limit_scale_floor: float
     pace_overrun: float | None = None
+    too_long_s: float | None = None
+    optimum_too_long: bool = False
 
 
 #: Why a repair was made (or failed): one of these records, worded only by planner.report.

@@ -190,11 +190,17 @@ def _timed(cell: Cell, raw: RawRun, repairs: list[Repair], joints: np.ndarray, g
     shared = retime_mod.path_interpolant(joints, grid)
     # no program of this path is shorter than its time-optimal one: a bound on the rows before any are made
     shortest = retime_mod.optimal_duration(joints, grid, limits.velocity, limits.acceleration, pace=pace)
-    check_program(cell, shortest, "the time-optimal program of this path")
+    longest_s = cell.max_duration + 2 * dt  # a program longer than the cell allows is no program
+    if math.isfinite(shortest) and shortest > longest_s:  # no timing fits max_duration: a no-go, as the generator's is
+        failure = TimingFailure(kind, dt, None, (), 0, LIMIT_SCALES[0], too_long_s=shortest, optimum_too_long=True)
+        repairs.append(Repair(kind, failure, status=Status.FAILED))
+        return Plan(cell, raw, None, merge(raw.violations), repairs, (failure,), checked=raw.trajectory)
+    check_program(cell, shortest, "the time-optimal program of this path")  # the rows the memory holds
     last: list[Violation] = []
     solver_message = None
     untimeable: list[Violation] = []
     pace_overrun = None  # the worst row's pace use where lowering the cap did not bring it in
+    too_long_s = None  # a timing that was found but takes longer than max_duration
     programmed = [cell.robots[n].speed for n in "AB"]
     for scale in LIMIT_SCALES:
         pace_now = pace
@@ -210,7 +216,10 @@ def _timed(cell: Cell, raw: RawRun, repairs: list[Repair], joints: np.ndarray, g
             if timed.status != Status.OK:
                 solver_message = timed.message
                 break
-            check_program(cell, timed.duration_s, "the re-timed program")  # before it is checked and written
+            if timed.duration_s > longest_s:  # longer than max_duration: no program (a no-go, like the generator's)
+                too_long_s = timed.duration_s
+                break
+            check_program(cell, timed.duration_s, "the re-timed program")  # the rows the memory holds
             program = program_of_joints(cell, timed.joints_deg)
             last = program_violations(cell, program)
             if last:
@@ -228,6 +237,9 @@ def _timed(cell: Cell, raw: RawRun, repairs: list[Repair], joints: np.ndarray, g
         else:  # every round left rows over the pace cap: the next scale, or no program
             last = []
             continue
+        if too_long_s is not None:  # tighter limits only make it longer
+            last = []
+            break
         if timed.status != Status.OK:
             if timed.status == Status.INFEASIBLE:  # no timing of this path exists: tighter limits won't help
                 break
@@ -244,7 +256,8 @@ def _timed(cell: Cell, raw: RawRun, repairs: list[Repair], joints: np.ndarray, g
             repairs.append(Repair(kind, _timing_breaks(raw.violations), method=method, cost=cost))
             return Plan(cell, raw, program, [], repairs,
                         binding=binding_of(cell, program, timed.path_s, grid, speeds))
-    failure = TimingFailure(kind, dt, solver_message, tuple(untimeable), len(last), LIMIT_SCALES[-1], pace_overrun)
+    failure = TimingFailure(kind, dt, solver_message, tuple(untimeable), len(last), LIMIT_SCALES[-1], pace_overrun,
+                            too_long_s=too_long_s)
     repairs.append(Repair(kind, failure, status=Status.FAILED))
     final = last or merge(raw.violations)
     return Plan(cell, raw, None, final, repairs, (failure,),

@@ -191,6 +191,10 @@ def _timing_failure_text(f: TimingFailure) -> str:
     account of its last failure ("" when neither)."""
     if f.untimeable:
         return "the timed path breaks what timing cannot fix: " + "; ".join(violation_words(v) for v in f.untimeable)
+    if f.too_long_s is not None:
+        what = "the time-optimal program of this path" if f.optimum_too_long else "the re-timed program"
+        return (f"{what} takes {f.too_long_s:.1f} s, longer than max_duration; raise max_duration or the "
+                "joint limits")
     if f.pace_overrun is not None and not f.solver_message:
         return (f"rows of the timed program stay over the pace cap (up to {f.pace_overrun:.4f} of it) after "
                 f"{PACE_ROUNDS} rounds of lowering it there")

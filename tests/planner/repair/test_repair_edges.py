@@ -102,3 +102,24 @@ def test_sweeping_jt1_across_its_stop_is_a_no_go_that_says_so(tmp_path):
                and abs(v["peak"] - 183.366) < 0.01 for v in report["final"]["violations"])
     replan = [r for r in report["repairs"] if r.get("method") == "joint-range"]
     assert replan and "-176.634" in replan[0]["reason"] and "other way round" in replan[0]["reason"]
+
+
+def test_a_timing_longer_than_max_duration_is_a_no_go_naming_it(tmp_path):
+    """A random valid cell (tests/helpers, seed 552: 20 ms, a rigid-length repair) whose timing
+    crawls through the last raw interval (5802 s for a 3.26 s raw run: a known weakness of the
+    re-timing on this path, not a property of it: its own-path optimum is 3.0 s) and max_duration
+    40 s: a no-go whose reason says the re-timed program is longer than max_duration (exit 1, as
+    the generator's own max_duration is), not an input error (exit 2)."""
+    from tests.helpers import random_cell_text
+
+    path = tmp_path / "slow.toml"
+    path.write_text(random_cell_text(np.random.default_rng(552)), encoding="utf-8")
+    assert "max_duration = 40.0" in path.read_text(encoding="utf-8")
+    out = tmp_path / "out"
+    with without_extra_files():
+        code = cli.main(["plan", str(path), "--out", str(out), "--quiet"])
+    report = json.loads((out / "report.json").read_text(encoding="utf-8"))
+    assert code == cli.EXIT_NO_GO and report["verdict"] == "no-go"
+    timing = [r for r in report["repairs"] if r["kind"] == "retime"]
+    assert timing and timing[-1]["status"] == "failed"
+    assert "longer than max_duration" in timing[-1]["reason"]

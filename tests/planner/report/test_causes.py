@@ -61,7 +61,7 @@ def test_the_verdict_is_unchanged_when_every_reason_is_x(plans, name, monkeypatc
 def _copy_of_the_tree(root: Path) -> Path:
     """The packages, the links of coordmotion/ and pyproject.toml's contracts, under ``root``."""
     skip = shutil.ignore_patterns("__pycache__", "*.pyc")
-    for name in ("planner", "limits"):
+    for name in ("planner", "limits", "benchmarks"):  # every root package of the contracts
         shutil.copytree(ROOT / name, root / name, ignore=skip)
     shutil.copy(ROOT / "cli.py", root / "cli.py")
     shutil.copy(ROOT / "pyproject.toml", root / "pyproject.toml")
