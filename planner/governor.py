@@ -1,169 +1,254 @@
-"""The online speed governor: the overrides an :class:`~planner.online.OnlineStepper` runs with.
+"""The online governor: the raw generator run, re-timed online within the joint limits.
 
-A speed override in [0, 1] scales a robot's programmed speed (never the distance corrector,
-which must keep the object's length; the paper's future work: generate online, within the
-limits). The governor keeps two kinds, each starting at 0 (the robots are at rest) and rising
-by at most ``OVERRIDE_RATE * sample_time`` per cycle, so no override makes the acceleration jump:
+What the offline program does with a whole raw run (the paper's generator at its programmed
+speeds, then a time-optimal timing of that path within the limits), the governor does online
+over a receding horizon. The paper's generator, PI distance corrector included, runs unchanged
+at override 1 a little ahead of the output (:class:`~planner.online.OnlineStepper` steps it and
+hands each sample's joints to :meth:`Governor.append`); the governor chooses, each control
+cycle, how far along those raw samples the output moves: ``s``, the path parameter in raw
+samples, advances by a time scale ``sigma`` (raw samples per cycle; 1 is the raw run's own
+timing). The joints written are the raw rows interpolated linearly at ``s``.
 
-- the *pace*, shared: the share of both programmed speeds the joint limits allow. Each cycle it
-  takes the largest of {pace + step, pace, pace - step} whose one-cycle look-ahead (the
-  stepper's :meth:`~planner.online.OnlineStepper.look_ahead`: the generator stepped with it, IK,
-  the next row's finite differences) keeps every joint velocity and acceleration within
-  ``GOVERNOR_MARGIN`` of its limit;
-- each robot's own override, the pace held to the robot's *braking cap*: near its goal a robot
-  runs no faster than it can still ramp down to 0 before its TCP gets there (the programmed
-  motion of the paper's generator otherwise stops dead on the goal, a step in velocity).
+The joint limits are mapped to the path parameter per raw segment k (joints d_k = q_k+1 - q_k,
+deg per sample), as in a phase-plane timing (TOPP): the velocity bound sigma <= V / |d_k| with
+V = v_max dt; the acceleration along the path alpha_k = A / |d_k| (samples per cycle^2) with
+A = a_max dt^2; at a sample where the path bends (e_k = d_k - d_k-1) sigma max(1, sigma) |e_k|
+<= A, the per-cycle change of the joint step a bend makes (a robot's arrival, where the paper's
+generator stops it dead, is such a bend: there the pair slows nearly to rest, as offline); and
+the pace cap of the offline program, no TCP faster than the larger of its programmed speed and
+its raw speed there (sigma <= max(1, v dt / |step of the TCP|)). A backward pass gives the
+largest sigma at each buffered sample from which the pair can still brake to rest at the end of
+the buffer (``sqrt(sigma_k+1^2 + 2 alpha_k)``, the braking law of a 1-D double integrator in the
+path parameter); the end of the buffer counts as a stop until the raw run has ended there, so
+the horizon the stepper keeps is the braking distance. Each cycle the governor takes the largest
+step up to the previous step + alpha that both the braking bound and a look-ahead of the row it
+would write (its finite differences against the last row and velocity, within
+``CHECK_MARGIN`` of every v and a limit) allow, found by bisection.
 
-The braking cap is per robot because the arrival of one robot must not throttle the other. A
-shared override held to the nearer robot's cap crawled: on the paper's layout at 300 / 500 mm/s
-robot A, pushed 0.01-0.05 mm off its goal by the corrector while B still moved, held the shared
-override at 0.01-0.08 and B crawled its last 450 mm. The cap has no "arrived" exemption either:
-it falls continuously to 0 at the goal (a robot a hair off returns at the braking law's
-sqrt(2 a e)); the exemption below GOAL_REACHED_MM let the override jump at the threshold.
+Because the output follows the raw path, where the corrector's settling tail moves the TCPs by
+hundredths of a millimetre the time scale rises (up to ``MAX_TIME_SCALE``): the tail is crossed
+in a few cycles, as the offline program crosses it, instead of in the corrector's own time.
+The object's length is kept as the offline program keeps it: each raw sample's TCPs are moved
+half the distance change each along their line (the ``rigid-length`` repair), so the written
+length is exact; the corrector's state is the paper's.
 
-Where both robots are at their goals in all but the corrector's push, the pair *settles*
-(:meth:`Governor.update_settling`): both programmed speeds held at 0 while the corrector alone
-moves, until its push would let them end. Fighting the push (the braking law holding each robot
-where sqrt(2 a e) meets it) held the distance error the corrector integrates near 0, so its
-windup unwound like 1 / t: seconds of tail over hundredths of a millimetre.
-
-Measured (``python benchmarks/online_governor_bench.py --seed S --n 20``), governed online /
-offline program: the paper's layout at 300 / 500 mm/s, 1 ms, 6.65 s / 3.79 s = 1.75 with the
-shared cap, 4.70 s = 1.24 now; at 500 / 300 mm/s 83.0 s / 6.50 s = 12.8, now 7.69 s = 1.18.
-Random plain cells (seeds 1, 7, 20261218): p50 1.11-1.36, p90 1.38-1.82, max 1.95 (seed 1
-before: p50 1.53, max 3.35); their brisk copies p50 2.2-2.7, max 3.3-7.9 (before: 5.4, one
-never ended).
-
-Tried and dropped: a faster OVERRIDE_RATE (8 / s: plain cells better, brisk random cells worse,
-one broke an acceleration limit); a rise 4 x faster than the fall (brisk paper layout 1.19,
-random plain cells all under 1.3 on seed 1, but the distance change grew past the 5 mm
-tolerance on the paper's layout at 600 / 1000 mm/s and on two random brisk cells, which it kept
-before); a TCP ramp of at least 1000 mm/s^2 for slow cells (the pace rate 1000 / the faster
-programmed speed where that is over 2 / s: random plain p50 1.36 -> 1.22 on seed 1, but the
-distance change doubled, past the tolerance on the paper's own cell, 1.06 x); the generator's
-landing offset p dt in the hold-still distance (exact where the last step lands: the paper's
-layout at 4 ms 1.32 -> 1.28 and one random brisk cell 7.9 -> 4.9, but 12 other cells of seed 1
-slower by 0.01-0.44, as the pair then settles longer); and a look-ahead
-that also holds the distance change on course within the tolerance (slower by up to 3.6 x and
-the distance still broken: on those cells the corrector's own lag makes it, not the programmed
-speeds). What bounds the rest: the override ramps (0.5 s to full speed and back, whatever the
-speed), and the settling, which runs at the corrector's slow mode (time constant about
-(k_A + k_B) / (k_A / T_A + k_B / T_B), 0.2-0.7 s) where the offline re-timing crosses the same
-tail in a few samples; with unequal gains the corrector alone also carries the pair along the
-TCP line while it settles (12 mm on one random cell), which the last approach must take back. An
-override can only slow the programmed motion toward the goals, never undo the corrector's windup.
-
-What it cannot see coming beyond one cycle and the braking distance, it cannot avoid; the
-offline repair can. It reads the stepper through its public face (``look_ahead``,
-``corrector_speeds``, ``integral_pushes``, ``to_goals_mm``, ``speeds``, ``override``,
-``overrides``, ``override_step``, its cell, limits and checker's last row and velocity) and
-changes nothing of it; the stepper sets what it chooses (``set_override``).
+Before (``python benchmarks/online_governor_bench.py --seed 1 --n 10``, the previous method: a
+pace rate-limited to 2 / s, each robot braked by sqrt(2 a e), a settling rule): the brisk paper
+layout 1.24 (1 ms), 1.33 (4 ms), 1.48 (600 / 1000 mm/s); random plain cells p50 1.29, max 1.48;
+their brisk copies p50 2.50, max 3.13. What bounded it: ramps of 0.5 s each way whatever the
+speed, and the corrector's settling (0.2-0.7 s) run in real time; an override can only slow the
+programmed motion toward the goals, never speed up the corrector. Figures of this method: the
+module's README paragraph and the branch note.
 """
 
 from __future__ import annotations
 
 import math
 
-from coordmotion.limits.tolerances import DISTANCE_SETTLED_MM, GOAL_REACHED_MM
-
-#: Largest change of a speed override per second when the governor acts (1/s): 0 to full
-#: speed in 0.5 s, a programmed-speed ramp of 2 x speed per s (50 mm/s^2 at 25 mm/s).
-OVERRIDE_RATE = 2.0
-#: The governor keeps this share of each limit in reserve for the corrector's own motion.
-GOVERNOR_MARGIN = 0.9
-#: The pair stops settling once robots held still against the corrector's push would be within
-#: this share of the generator's end thresholds (so the last approach ends, not creeps, there).
-SETTLED_SHARE = 0.5
+#: The governor plans its braking and bends with this share of each acceleration limit ...
+PLAN_MARGIN = 0.8
+#: ... and writes no row whose finite differences use more than this share of a v or a limit.
+CHECK_MARGIN = 0.95
+#: The largest time scale (raw samples per cycle): it bounds the raw steps and IK per cycle.
+MAX_TIME_SCALE = 64.0
+#: The raw steps (generator, IK) the stepper runs at most per cycle to keep the horizon.
+MAX_RAW_STEPS = int(2 * MAX_TIME_SCALE) + 4
+#: Bisection steps for the largest admissible step each cycle.
+SEARCH_STEPS = 10
+#: Consumed raw samples are dropped in blocks of this many (a loop may run for hours).
+TRIM_BLOCK = 4096
 
 
 class Governor:
-    """One stepper's governor: :meth:`choose` each cycle; it remembers whether the pair settles."""
+    """The online re-timing of one raw run: :meth:`append` raw samples, :meth:`advance` a cycle."""
 
-    def __init__(self):
-        self.settling = False
+    def __init__(self, velocity, acceleration, speeds: tuple[float, float], sample_time: float):
+        dt = sample_time
+        self.v_step = [CHECK_MARGIN * v * dt for v in velocity]  # deg per cycle
+        self.a_check = [CHECK_MARGIN * a * dt * dt for a in acceleration]  # deg per cycle^2
+        self.a_plan = [PLAN_MARGIN * a * dt * dt for a in acceleration]
+        self.reach = tuple(v * dt for v in speeds)  # mm per sample at the programmed speeds
+        self.rows: list[tuple] = []  # raw joint rows from index self.base on
+        self.poses: list[tuple] = []  # (pose A in ZA, pose B in ZB) of each raw row
+        self.seg_cap: list[float] = []  # per segment k (k -> k+1): the largest sigma on it
+        self.alpha: list[float] = []  # per segment: the path acceleration, samples / cycle^2
+        self.bend: list[float] = []  # per sample: the largest sigma its bend allows
+        self.cap: list[float] = []  # per sample, once final: the largest sigma there
+        self.bound: list[float] = []  # per final sample: the largest sigma that can still brake
+        self.base = 0
+        self.ended = False  # the raw run has ended at the last sample
+        self.s = 0.0  # raw samples from the first
+        self.sigma = 0.0  # the last step (raw samples per cycle)
 
-    def choose(self, stepper) -> tuple[float, tuple[float, float]]:
-        """This cycle's pace and the two robots' overrides: the largest bounded change the look-ahead allows."""
-        pace, step = stepper.override, stepper.override_step
-        previous, caps = stepper.overrides, self.braking_caps(stepper)
-        rejected = None
-        for candidate, may_rise in ((min(1.0, pace + step), True), (pace, False)):
-            own = robot_overrides(previous, candidate, caps, step, may_rise)
-            if own != rejected:  # holding may ask for what rising did: no second look
-                if look_ahead_ok(stepper, own):
-                    return candidate, own
-                rejected = own
-        return max(0.0, pace - step), tuple(max(0.0, min(cap, last - step)) for last, cap in zip(previous, caps))
+    # --- the raw path ahead -------------------------------------------------------------------
 
-    def braking_caps(self, stepper) -> tuple[float, float]:
-        """Each robot's largest override from which its TCP can still ramp down to 0 before its goal.
+    def append(self, row: tuple, poses: tuple) -> None:
+        """Add the next raw sample (joints A.jt1..B.jt4 deg, and both poses)."""
+        rows = self.rows
+        rows.append(tuple(row))
+        self.poses.append(poses)
+        self.bend.append(math.inf)
+        n = len(rows)
+        if n == 1:
+            return
+        d = [q1 - q0 for q0, q1 in zip(rows[-2], row)]
+        inv = max((abs(x) / a for x, a in zip(d, self.a_plan)), default=0.0)
+        self.alpha.append(min(MAX_TIME_SCALE, 1.0 / inv) if inv > 0.0 else MAX_TIME_SCALE)
+        cap = MAX_TIME_SCALE
+        for x, v in zip(d, self.v_step):
+            if abs(x) * cap > v:
+                cap = v / abs(x)
+        (pa0, pb0), (pa1, pb1) = self.poses[-2], poses
+        for p0, p1, reach in ((pa0, pa1, self.reach[0]), (pb0, pb1, self.reach[1])):
+            step = math.dist(p0[:3], p1[:3])
+            if step * cap > reach:  # the pace cap: max(1, programmed / raw speed)
+                cap = min(cap, max(1.0, reach / step))
+        self.seg_cap.append(cap)
+        if n >= 3:  # the bend at the sample before this one
+            bend = math.inf
+            for x1, q0, q1, a in zip(d, rows[-3], rows[-2], self.a_plan):
+                e = abs(x1 - (q1 - q0))
+                if e > 0.0:
+                    r = a / e
+                    bend = min(bend, r if r < 1.0 else math.sqrt(r))
+            self.bend[-2] = bend
+            self._finalise(n - 3)
 
-        Ramping down from o at ``step`` per cycle covers speed * dt * o^2 / (2 step) of path, so
-        o <= sqrt(2 step e / (speed dt)) for the remaining distance e: a TCP speed of at most
-        sqrt(2 a e) with the braking deceleration a = OVERRIDE_RATE * speed, 0 on the goal.
-        While the pair settles (:meth:`update_settling`) the caps fall by ``step`` a cycle to 0.
-        """
-        step, dt = stepper.override_step, stepper.cell.sample_time
-        remaining, speeds = stepper.to_goals_mm(), stepper.speeds
-        if self.update_settling(stepper, remaining, speeds):
-            return tuple(max(0.0, o - step) for o in stepper.overrides)
-        return tuple(min(1.0, math.sqrt(2.0 * step * e / (v * dt))) if v > 0.0 else 1.0
-                     for e, v in zip(remaining, speeds))
+    def _finalise(self, j: int) -> None:
+        """Sample j's cap is known (its segments, the bends at it and its neighbours: a bend is
+        crossed at a steady pace, braking is done before it); the braking pass from it."""
+        seg, bend = self.seg_cap, self.bend
+        cap = min(bend[max(j - 1, 0)], bend[j], bend[j + 1] if j + 1 < len(bend) else math.inf)
+        if j > 0:
+            cap = min(cap, seg[j - 1])
+        if j < len(seg):
+            cap = min(cap, seg[j])
+        self.cap.append(cap)
+        bound = self.bound
+        bound.append(0.0)  # the last final sample: a stop until more is known
+        alpha = self.alpha
+        k = len(bound) - 2
+        while k >= 0:
+            b = min(self._segment_cap(k - 1), self._segment_cap(k), math.sqrt(bound[k + 1] ** 2 + 2.0 * alpha[k]))
+            if b == bound[k] and k < len(bound) - 2:
+                break
+            bound[k] = b
+            k -= 1
 
-    def update_settling(self, stepper, remaining: tuple, speeds: tuple) -> bool:
-        """Does the pair settle: both robots at their goals in all but the corrector's push?
+    def _segment_cap(self, k: int) -> float:
+        """The largest sigma on segment k (k -> k + 1): the caps of both its ends."""
+        cap = self.cap
+        return min(cap[k], cap[k + 1]) if k >= 0 else cap[0]
 
-        A robot braking to its goal at deceleration a holds still where its approach speed
-        sqrt(2 a e) meets the corrector's push v_c: e = v_c^2 / (2 a) off its goal, and the two
-        offsets, along the TCP line, are the distance change. The generator ends only where each
-        offset is under GOAL_REACHED_MM and their sum under DISTANCE_SETTLED_MM. Fighting a
-        stronger push only slows the corrector's settling: its push falls with the distance
-        error it integrates, which the fight holds near 0 (the tail then shrinks like 1 / t, not
-        exponentially). So the pair settles, both programmed speeds held at 0 and the corrector
-        alone moving, from the cycle both robots are within their braking distance and twice
-        their hold-still distance (v_c^2 >= a e), or within the reached threshold, while the
-        pushes would hold them too far off, until both the push and the push the integral alone
-        keeps (k |I| / T of the paper's PI corrector: its push once the distance is back) would
-        hold them within ``SETTLED_SHARE`` of those thresholds.
-        """
-        if not self.settling:
-            # within its braking distance speed / (2 OVERRIDE_RATE) or reached (the corrector's
-            # push, a probe step, is only asked for then)
-            if not all(e < GOAL_REACHED_MM or 2.0 * OVERRIDE_RATE * e <= v for e, v in zip(remaining, speeds)):
-                return False
-            pushes = stepper.corrector_speeds()
-            near = all(e < GOAL_REACHED_MM or p * p >= OVERRIDE_RATE * speed * e
-                       for e, speed, p in zip(remaining, speeds, pushes))
-            self.settling = near and not _would_end(pushes, speeds)
-        else:
-            kept = stepper.integral_pushes()
-            self.settling = not (_would_end(stepper.corrector_speeds(), speeds) and _would_end(kept, speeds))
-        return self.settling
+    def end(self) -> None:
+        """The raw run ended at the last sample appended: every sample is final, its last a stop."""
+        self.ended = True
+        for j in range(len(self.cap), len(self.rows)):
+            self._finalise(j)
 
+    @property
+    def last(self) -> int:
+        """The last final sample (its index from the first): the output's stop for now."""
+        return self.base + len(self.cap) - 1
 
-def _would_end(pushes, speeds) -> bool:
-    """Would robots held still against these pushes (mm/s) be within ``SETTLED_SHARE`` of the end?"""
-    offsets = [p * p / (2.0 * OVERRIDE_RATE * speed) if speed > 0.0 else 0.0 for p, speed in zip(pushes, speeds)]
-    return max(offsets) <= SETTLED_SHARE * GOAL_REACHED_MM and sum(offsets) <= SETTLED_SHARE * DISTANCE_SETTLED_MM
-
-
-def robot_overrides(previous: tuple, pace: float, caps: tuple, step: float, may_rise: bool) -> tuple:
-    """Each robot's override: the pace held to its braking cap, up by at most ``step`` from its
-    last one (not at all unless ``may_rise``). It falls as fast as the cap does: the cap is a
-    continuous function of the TCP's position, and a TCP the corrector helps toward its goal
-    takes it down faster than ``step`` a cycle (held to ``step``, the override lagged behind the
-    cap and the last step snapped onto the goal: 4.4 x the acceleration limit on a random cell)."""
-    return tuple(min(pace, cap, last + step if may_rise else last) for last, cap in zip(previous, caps))
-
-
-def look_ahead_ok(stepper, overrides: tuple[float, float]) -> bool:
-    """Would the next row, stepped with ``overrides``, keep v and a within the margin?"""
-    joints = stepper.look_ahead(overrides)
-    dt = stepper.cell.sample_time
-    last, v_old = stepper.checker.last, stepper.checker.v
-    vmax, amax = stepper.limits.velocity, stepper.limits.acceleration
-    for c, q in enumerate(joints):
-        v = (q - last[c]) / dt
-        if abs(v) > GOVERNOR_MARGIN * vmax[c] or abs(v - v_old[c]) / dt > GOVERNOR_MARGIN * amax[c]:
+    def wanted(self) -> bool:
+        """Does the horizon need more raw samples to brake from the next cycle's largest step?"""
+        if self.ended:
             return False
-    return True
+        ahead = self.last - self.s
+        if len(self.cap) < 2:
+            return True
+        k = min(int(self.s) - self.base, len(self.alpha) - 1)
+        alpha = self.alpha[k]
+        up = min(MAX_TIME_SCALE, self.sigma + alpha)
+        return ahead < up * up / (2.0 * alpha) + 2.0 * up + 2.0
+
+    # --- one cycle ------------------------------------------------------------------------------
+
+    def at(self, s: float) -> tuple[tuple, tuple, tuple]:
+        """Joints and both poses at path parameter ``s`` (linear between raw samples)."""
+        i = s - self.base
+        k = min(int(i), len(self.rows) - 2)
+        if k < 0:
+            return self.rows[0], *self.poses[0]
+        f = i - k
+        lerp = lambda x0, x1: tuple(a + f * (b - a) for a, b in zip(x0, x1))
+        (pa0, pb0), (pa1, pb1) = self.poses[k], self.poses[k + 1]
+        return lerp(self.rows[k], self.rows[k + 1]), lerp(pa0, pa1), lerp(pb0, pb1)
+
+    def _brakes(self, s: float, step: float) -> bool:
+        """Can the pair still brake to rest in the buffer after a step of ``step`` from ``s``?"""
+        x = s + step - self.base
+        last = len(self.bound) - 1
+        if last < 0:
+            return step == 0.0
+        if x >= last:
+            return x <= last + 1e-12  # the stop is exact only on the last sample
+        k = int(x)
+        room = math.sqrt(self.bound[k + 1] ** 2 + 2.0 * self.alpha[k] * (k + 1 - x))
+        return step <= min(room, self._segment_cap(k)) * (1.0 + 1e-12)
+
+    def _fits(self, row, last, v_last) -> bool:
+        for q, q0, v0, vm, am in zip(row, last, v_last, self.v_step, self.a_check):
+            x = q - q0  # deg per cycle
+            if abs(x) > vm or abs(x - v0) > am:
+                return False
+        return True
+
+    def _usage(self, row, last, v_last) -> float:
+        """The largest share of a v or a limit (of the check's margin) the row would use."""
+        return max(max(abs(q - q0) / vm, abs(q - q0 - v0) / am)
+                   for q, q0, v0, vm, am in zip(row, last, v_last, self.v_step, self.a_check))
+
+    def advance(self, last: list, v_last: list, dt: float) -> float:
+        """This cycle's step: the largest the braking bound and the next row's limits allow.
+
+        ``last`` is the last written row, ``v_last`` its velocity (deg/s). Returns the new ``s``.
+        """
+        s, sigma = self.s, self.sigma
+        end = self.last
+        v0 = [v * dt for v in v_last]
+        k = min(max(int(s) - self.base, 0), len(self.alpha) - 1)
+        alpha = self.alpha[k] if k >= 0 else 0.0
+        top = max(0.0, min(end - s, MAX_TIME_SCALE, sigma + alpha))
+        ok = lambda step: self._brakes(s, step) and self._fits(self.at(s + step)[0], last, v0)
+        if top <= 0.0:
+            step = 0.0
+        elif ok(top):
+            step = top
+        else:
+            low = None
+            for m in (1.0, 2.0, 4.0, 8.0):
+                c = max(0.0, min(top, sigma - (m - 1.0) * alpha))
+                if ok(c):
+                    low = c
+                    break
+            if low is None:  # no step keeps every limit: the one that breaks them least
+                steps = [max(0.0, min(top, sigma - m * alpha)) for m in (-1.0, 0.0, 1.0, 2.0, 4.0)]
+                braked = [c for c in steps if self._brakes(s, c)] or steps
+                step = min(braked, key=lambda c: self._usage(self.at(s + c)[0], last, v0))
+            else:
+                high = top
+                for _ in range(SEARCH_STEPS):
+                    mid = 0.5 * (low + high)
+                    if ok(mid):
+                        low = mid
+                    else:
+                        high = mid
+                step = low
+        if end - (s + step) < 1e-9 and self.ended:
+            step = end - s
+        self.s, self.sigma = s + step, step
+        self._trim()
+        return self.s
+
+    @property
+    def done(self) -> bool:
+        return self.ended and self.s >= self.last
+
+    def _trim(self) -> None:
+        used = int(self.s) - self.base
+        if used > 2 * TRIM_BLOCK:
+            for name in ("rows", "poses", "seg_cap", "alpha", "bend", "cap", "bound"):
+                del getattr(self, name)[:TRIM_BLOCK]
+            self.base += TRIM_BLOCK

@@ -7,11 +7,13 @@ new joint row with the online forms of the one checker (:mod:`limits.checks`: jo
 TCP-TCP distance, reach and singularity; :mod:`limits.clearance`: the station's clearance, arm-arm,
 arm-obstacle and part-obstacle, reported at the cycle a pair first comes too close).
 
-With ``governor=True`` it also slows itself down (:mod:`planner.governor`), so a loop that uses
-it directly need not wait for an offline pass. The governor works through the stepper's public
-methods: :meth:`OnlineStepper.look_ahead` (the next row a pair of overrides would give, nothing
-changed) and :meth:`OnlineStepper.set_override` (the overrides the next cycles run with), which
-a loop without the governor may call too (a feed-rate knob).
+With ``governor=True`` it re-times itself within the joint limits (:mod:`planner.governor`), so
+a loop that uses it directly need not wait for an offline pass: the generator then runs at its
+programmed speeds a horizon ahead of the output (each of its samples' TCPs moved onto the
+object's length, the offline ``rigid-length`` repair), and each cycle writes the joints at the
+point of that raw path the governor chose. Without the governor a loop may scale the programmed
+speeds itself (:meth:`OnlineStepper.set_override`, a feed-rate knob, with
+:meth:`OnlineStepper.look_ahead` to see the next row a pair of overrides would give).
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ from coordmotion.limits.kinematics import ik_scalar_of
 from coordmotion.planner.cell import Cell
 from coordmotion.planner.frames import task2base_scalar_of
 from coordmotion.planner.generator import CoordinatedGenerator, motions_in_za
-from coordmotion.planner.governor import OVERRIDE_RATE, Governor
+from coordmotion.planner.governor import MAX_RAW_STEPS, Governor
 
 
 @dataclass
@@ -41,7 +43,8 @@ class Cycle:
     done: bool
     override: float  # the pace: the share of the programmed speeds the limits allowed
     clearance: tuple = ()  # Violations (kind "clearance") of the pairs first too close at this cycle
-    overrides: tuple = (1.0, 1.0)  # A's and B's own override this cycle (the pace, braked near a goal)
+    overrides: tuple = (1.0, 1.0)  # A's and B's own override this cycle
+    time_scale: float = 1.0  # governed: raw samples the output advanced this cycle (1: the raw timing)
 
 
 class OnlineStepper:
@@ -52,14 +55,13 @@ class OnlineStepper:
         self.gen = CoordinatedGenerator(*motions_in_za(cell), cell.sample_time)
         self.limits = PairLimits.of(cell.robots["A"].limits, cell.robots["B"].limits)
         self.checker = StepChecker(self.limits, cell.sample_time)
-        self.governor = Governor() if governor else None
-        #: The largest change of an override per cycle the governor makes.
-        self.override_step = OVERRIDE_RATE * cell.sample_time
         #: A's and B's programmed speeds (mm/s), what an override of 1 runs.
         self.speeds = (self.gen.ra.speed, self.gen.rb.speed)
-        self.override, self.overrides = 1.0, (1.0, 1.0)
+        self.governor = None
         if governor:
-            self.set_override(0.0)  # the robots start at rest
+            self.governor = Governor(self.limits.velocity, self.limits.acceleration, self.speeds, cell.sample_time)
+        self.override, self.overrides = 1.0, (1.0, 1.0)
+        self._k = 0  # governed: the output's cycles (the generator runs ahead)
         self._frames = {n: tuple(float(v) for v in cell.robots[n].task_in_base) for n in "AB"}
         self._links = {n: cell.robots[n].model.links for n in "AB"}
         self._offset = tuple(float(v) for v in cell.b_in_a)
@@ -73,6 +75,10 @@ class OnlineStepper:
         self.first = self._solve()  # joints and poses at t = 0
         self.checker.push(self.first[2])
         self.clearance.push(self.first[2])
+        if governor:
+            self.governor.append(self.first[2], self.first[:2])
+            if self.gen.done:
+                self.governor.end()
 
     def _solve(self) -> tuple[tuple, tuple, tuple]:
         g = self.gen
@@ -80,6 +86,11 @@ class OnlineStepper:
         ox, oy, oz = self._offset
         ax, ay, az, gamma_a = a[0], a[1], a[2], g.gamma_a
         bx, by, bz, gamma_b = b[0] - ox, b[1] - oy, b[2] - oz, g.gamma_b
+        if self.governor is not None and g.dl != 0.0:  # rigid-length: half the change each, along the line
+            vx, vy, vz = b[0] - ax, b[1] - ay, b[2] - az
+            f = 0.5 * g.dl / (g.dl + g.l0)
+            ax, ay, az = ax + f * vx, ay + f * vy, az + f * vz
+            bx, by, bz = bx - f * vx, by - f * vy, bz - f * vz
         jt1 = self._jt1
         to_base_a, to_base_b = self._task2base
         ik_a, ik_b = self._ik
@@ -148,8 +159,8 @@ class OnlineStepper:
 
     def cycle(self) -> Cycle:
         """Advance one sample time: generator, IK, checks."""
-        if self.governor:
-            self.set_override(*self.governor.choose(self))
+        if self.governor is not None:
+            return self._governed_cycle()
         gen = self.gen
         own = self.overrides
         gen.step(*own)
@@ -161,6 +172,31 @@ class OnlineStepper:
             return Cycle(gen.t, pose_a, pose_b, joints, dl, ok, gen.done, self.override, overrides=own)
         found = tuple(f.violation() for f in self.clearance.new_findings())
         return Cycle(gen.t, pose_a, pose_b, joints, dl, False, gen.done, self.override, found, own)
+
+    def _governed_cycle(self) -> Cycle:
+        """The generator a horizon ahead (its samples to the governor), then the row it chose."""
+        gov, gen, dt = self.governor, self.gen, self.cell.sample_time
+        for _ in range(MAX_RAW_STEPS):
+            if not gov.wanted():
+                break
+            gen.step()
+            pose_a, pose_b, joints = self._solve()
+            gov.append(joints, (pose_a, pose_b))
+            if gen.done:
+                gov.end()
+        gov.advance(self.checker.last, self.checker.v, dt)
+        joints, pose_a, pose_b = gov.at(gov.s)
+        self._k += 1
+        t = self._k * dt
+        ok = self.checker.push(joints)
+        ox, oy, oz = self._offset
+        dl = math.dist(pose_a[:3], (pose_b[0] + ox, pose_b[1] + oy, pose_b[2] + oz)) - gen.l0
+        ok = self.distance.note(t, dl) and ok
+        share = min(1.0, gov.sigma)
+        self.override, self.overrides = share, (share, share)
+        clear = self.clearance.push(joints)
+        found = () if clear else tuple(f.violation() for f in self.clearance.new_findings())
+        return Cycle(t, pose_a, pose_b, joints, dl, ok and clear, gov.done, share, found, (share, share), gov.sigma)
 
     def violations(self) -> list[Violation]:
         """Close the checks (rest after the last row) and list every violation so far."""
