@@ -182,10 +182,18 @@ class Governor:
         last = len(self.bound) - 1
         if last < 0:
             return step == 0.0
-        if x >= last:
-            return x <= last + 1e-12  # the stop is exact only on the last sample
+        if x >= last - 1e-9:
+            return x <= last + 1e-9  # the stop is exact only on the last sample
         k = int(x)
         room = math.sqrt(self.bound[k + 1] ** 2 + 2.0 * self.alpha[k] * (k + 1 - x))
+        if self.ended and x + step > last - 2.0:
+            # near the end, one step more at the same pace must still leave room to brake: the
+            # last step lands exactly on the end and the rest follows it
+            ahead = x + step
+            if ahead >= last:
+                return False
+            j = int(ahead)
+            room = min(room, math.sqrt(self.bound[j + 1] ** 2 + 2.0 * self.alpha[j] * (j + 1 - ahead)))
         return step <= min(room, self._segment_cap(k)) * (1.0 + 1e-12)
 
     def _fits(self, row, last, v_last) -> bool:
@@ -211,7 +219,16 @@ class Governor:
         k = min(max(int(s) - self.base, 0), len(self.alpha) - 1)
         alpha = self.alpha[k] if k >= 0 else 0.0
         top = max(0.0, min(end - s, MAX_TIME_SCALE, sigma + alpha))
-        ok = lambda step: self._brakes(s, step) and self._fits(self.at(s + step)[0], last, v0)
+
+        def ok(step: float) -> bool:
+            if not self._brakes(s, step):
+                return False
+            row = self.at(s + step)[0]
+            if not self._fits(row, last, v0):
+                return False
+            # onto the last final sample: the row after may be the same (rest), so stop from it
+            return s + step < end - 1e-9 or self._fits(row, row, [q0 - q for q, q0 in zip(row, last)]) or step == 0.0
+
         if top <= 0.0:
             step = 0.0
         elif ok(top):

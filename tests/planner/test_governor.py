@@ -1,7 +1,8 @@
 """The online governor: on every bundled cell, on the paper's layout at brisk speeds and on seeded
 random cells the governed online rows alone meet the velocity and acceleration limits (finite
-differences at the period, rest before and after, computed here), both goals are reached, and the
-run is not much longer than ``plan``'s offline program for the same cell (planned here)."""
+differences at the period, rest before and after, computed here), both goals are reached, the
+object's length written is the start distance, and the run is not much longer than ``plan``'s
+offline program for the same cell (planned here)."""
 
 from __future__ import annotations
 
@@ -14,7 +15,6 @@ import pytest
 
 from benchmarks.online_governor_bench import random_plain
 from coordmotion.planner.cell import load_cell, parse_cell
-from coordmotion.planner.governor import OVERRIDE_RATE
 from coordmotion.planner.online import OnlineStepper
 from coordmotion.planner.pipeline import plan
 from tests.helpers import PAPER_CELL, fd
@@ -47,6 +47,10 @@ def assert_within_limits(cell, rows: np.ndarray, cycles: list) -> None:
     last = cycles[-1]
     for name, tcp in (("A", last.tcp_a_in_za), ("B", last.tcp_b_in_zb)):
         assert np.linalg.norm(np.array(tcp[:3]) - cell.robots[name].goal) < 0.01
+    # the length written, from the poses: the start distance (each raw sample moved onto it)
+    a = np.array([c.tcp_a_in_za[:3] for c in cycles])
+    b = np.array([c.tcp_b_in_zb[:3] for c in cycles]) + cell.b_in_a
+    assert np.abs(np.linalg.norm(b - a, axis=1) - cell.initial_distance_mm).max() <= min(0.01, cell.distance_tolerance)
 
 
 @pytest.mark.parametrize("path", CELLS, ids=[p.stem for p in CELLS])
@@ -58,14 +62,9 @@ def test_governed_online_rows_meet_velocity_and_acceleration_limits(path):
         cycles.append(stepper.cycle())
         rows.append(cycles[-1].joints)
     assert_within_limits(cell, np.array(rows), cycles)
-    step = OVERRIDE_RATE * cell.sample_time * (1 + 1e-12)
-    # the pace changes by at most OVERRIDE_RATE * dt per cycle, from 0 (rest); each robot's own
-    # override rises by at most that, and never above the pace
-    pace = np.array([0.0] + [c.override for c in cycles])
-    own = np.array([(0.0, 0.0)] + [c.overrides for c in cycles])
-    assert np.abs(np.diff(pace)).max() <= step
-    assert np.diff(own, axis=0).max() <= step
-    assert (own >= 0.0).all() and (own <= pace[:, None]).all()
+    # the time scale (raw samples a cycle) starts from rest and never runs backward
+    assert cycles[0].time_scale <= 1.0 and min(c.time_scale for c in cycles) >= 0.0
+    assert all(0.0 <= c.override <= 1.0 and c.overrides == (c.override, c.override) for c in cycles)
 
 
 # --- the paper's layout at brisk speeds ----------------------------------------------------------
@@ -94,20 +93,11 @@ def test_brisk_paper_layout_online_within_its_limits_and_close_to_its_offline_pr
 
 
 @pytest.mark.slow
-def test_one_robots_arrival_does_not_hold_the_other_down(brisk):
-    cell, _, _, cycles = brisk
-    alone = {n: np.linalg.norm(r.goal - r.start[:3]) / r.speed for n, r in cell.robots.items()}  # s
-    first = min(alone, key=alone.get)  # the first there
-    i, j = "AB".index(first), 1 - "AB".index(first)
-    second = "AB"[j]
-    braking = cell.robots[second].speed / (2.0 * OVERRIDE_RATE)  # mm: its ramp from full speed to 0
-    goal = np.array(cell.robots[second].goal)
-    far = [c for c in cycles if np.linalg.norm(np.array((c.tcp_a_in_za, c.tcp_b_in_zb)[j][:3]) - goal) > 2 * braking]
-    braking_first = [c for c in far if c.overrides[i] < c.override]
-    # the first brakes for its own goal for a while the other still has far to go ...
-    assert len(braking_first) * cell.sample_time > 0.3
-    assert all(c.overrides[j] == c.override for c in braking_first)  # ... which runs at the pace
-    assert min(c.override for c in braking_first) > 0.9  # ... and the pace is not held down
+def test_the_settling_tail_is_crossed_faster_than_the_raw_run_takes_it(brisk):
+    cell, offline_s, _, cycles = brisk
+    raw_s = plan(cell).raw.trajectory.duration_s  # the generator's own time, the tail included
+    assert cycles[-1].t < raw_s  # the output ran ahead of the generator's own timing somewhere ...
+    assert max(c.time_scale for c in cycles) > 1.0  # ... where the raw motion is slower than programmed
 
 
 # --- seeded random plain cells -------------------------------------------------------------------
@@ -123,8 +113,5 @@ def test_random_plain_cells_online_within_limits_and_close_to_offline(seed):
         pytest.skip(f"seed {seed}: no-go offline, nothing to compare")
     rows, cycles = governed(cell)
     assert_within_limits(cell, rows, cycles)
-    # the governor does not make the object's length worse than the ungoverned generator does
-    free = OnlineStepper(cell)
-    worst_free = max(abs(free.cycle().distance_change) for _ in range(len(cycles)))
-    assert max(abs(c.distance_change) for c in cycles) <= max(cell.distance_tolerance, worst_free)
+    assert max(abs(c.distance_change) for c in cycles) <= cell.distance_tolerance
     assert cycles[-1].t <= ONLINE_OVER_OFFLINE * offline.program.duration_s, (cycles[-1].t, offline.program.duration_s)
