@@ -161,7 +161,7 @@ class Governor:
         k = min(int(self.s) - self.base, len(self.alpha) - 1)
         alpha = self.alpha[k]
         up = min(MAX_TIME_SCALE, self.sigma + alpha)
-        return ahead < up * up / (2.0 * alpha) + 2.0 * up + 2.0
+        return ahead < up * up / (2.0 * alpha) + 3.0 * up + 2.0 * MAX_TIME_SCALE + 2.0
 
     # --- one cycle ------------------------------------------------------------------------------
 
@@ -186,7 +186,7 @@ class Governor:
             return x <= last + 1e-9  # the stop is exact only on the last sample
         k = int(x)
         room = math.sqrt(self.bound[k + 1] ** 2 + 2.0 * self.alpha[k] * (k + 1 - x))
-        if self.ended and x + step > last - 2.0:
+        if x + step > last - 2.0 * MAX_TIME_SCALE:
             # near the end, one step more at the same pace must still leave room to brake: the
             # last step lands exactly on the end and the rest follows it
             ahead = x + step
