@@ -32,13 +32,19 @@ The object's length is kept as the offline program keeps it: each raw sample's T
 half the distance change each along their line (the ``rigid-length`` repair), so the written
 length is exact; the corrector's state is the paper's.
 
-Before (``python benchmarks/online_governor_bench.py --seed 1 --n 10``, the previous method: a
-pace rate-limited to 2 / s, each robot braked by sqrt(2 a e), a settling rule): the brisk paper
-layout 1.24 (1 ms), 1.33 (4 ms), 1.48 (600 / 1000 mm/s); random plain cells p50 1.29, max 1.48;
-their brisk copies p50 2.50, max 3.13. What bounded it: ramps of 0.5 s each way whatever the
-speed, and the corrector's settling (0.2-0.7 s) run in real time; an override can only slow the
-programmed motion toward the goals, never speed up the corrector. Figures of this method: the
-module's README paragraph and the branch note.
+Measured (``python benchmarks/online_governor_bench.py --seed 1 --n 10``, the seed this method
+was developed on), governed online / offline program: bundled cells 1.00-1.002; the brisk paper
+layout 1.08 (1 ms), 1.04 (4 ms), 1.28 (600 / 1000 mm/s); random plain cells p50 1.01, max 1.03;
+their brisk copies p50 1.26, p90 1.66, max 1.96. Before, with the previous method (a pace
+rate-limited to 2 / s, each robot braked by sqrt(2 a e), a settling rule; its tried-and-dropped
+variants: a faster rate, a faster rise, a TCP ramp floor, the landing offset, a distance
+look-ahead): 1.24 / 1.33 / 1.48, plain p50 1.29 max 1.48, brisk p50 2.50 max 3.13, bounded by
+ramps of 0.5 s each way and the corrector's settling run in real time. With MAX_TIME_SCALE 16
+the tail bounded it (600 / 1000 mm/s 1.71: 19 s of raw tail); 64 gives 1.28. Open: the arrival
+corners are crossed nearly at rest (the linear interpolation makes each a point bend); where the
+raw run ends with both robots at full speed the last approach can still break an acceleration
+limit (1.19 x on seed 11 at 4 ms); the CPU per cycle grows with the time scale (up to about
+0.4 ms while the tail is crossed at 64 raw samples a cycle).
 """
 
 from __future__ import annotations
