@@ -66,7 +66,16 @@ TRIM_BLOCK = 4096
 
 
 class Governor:
-    """The online re-timing of one raw run: :meth:`append` raw samples, :meth:`advance` a cycle."""
+    """The online re-timing of one raw run: :meth:`append` raw samples, :meth:`advance` a cycle.
+
+    The output follows the uniform quadratic B-spline whose control points are the raw rows
+    (the first and the last doubled, so it starts and ends on them): on the raw straight-line
+    motion it is the raw path itself, and where the paper's generator bends the joint path (a
+    robot stops dead on its goal) the bend is spread over one sample, so it is crossed at
+    sqrt(A / |e|) rather than A / |e|. Path parameter s in [i, i + 1] is the piece on control
+    points i, i + 1, i + 2: its slope blends h_i and h_i+1 (h_i = P_i+1 - P_i) and its curvature
+    is e_i = h_i+1 - h_i.
+    """
 
     def __init__(self, velocity, acceleration, speeds: tuple[float, float], sample_time: float):
         dt = sample_time
@@ -74,34 +83,39 @@ class Governor:
         self.a_check = [CHECK_MARGIN * a * dt * dt for a in acceleration]  # deg per cycle^2
         self.a_plan = [PLAN_MARGIN * a * dt * dt for a in acceleration]
         self.reach = tuple(v * dt for v in speeds)  # mm per sample at the programmed speeds
-        self.rows: list[tuple] = []  # raw joint rows from index self.base on
-        self.poses: list[tuple] = []  # (pose A in ZA, pose B in ZB) of each raw row
-        self.seg_cap: list[float] = []  # per segment k (k -> k+1): the largest sigma on it
-        self.alpha: list[float] = []  # per segment: the path acceleration, samples / cycle^2
-        self.bend: list[float] = []  # per sample: the largest sigma its bend allows
-        self.cap: list[float] = []  # per sample, once final: the largest sigma there
-        self.bound: list[float] = []  # per final sample: the largest sigma that can still brake
+        self.rows: list[tuple] = []  # control points (raw joint rows) from index self.base on
+        self.poses: list[tuple] = []  # (pose A in ZA, pose B in ZB) of each
+        self.h_cap: list[float] = []  # per control segment i (P_i -> P_i+1): velocity and pace cap
+        self.h_alpha: list[float] = []  # per control segment: the path acceleration A / |h|
+        self.piece_cap: list[float] = []  # per piece i: the largest sigma on it
+        self.alpha: list[float] = []  # per piece: the path acceleration, samples / cycle^2
+        self.cap: list[float] = []  # per final point: the caps of the pieces either side
+        self.bound: list[float] = []  # per final point: the largest sigma that can still brake
         self.base = 0
-        self.ended = False  # the raw run has ended at the last sample
-        self.s = 0.0  # raw samples from the first
+        self.ended = False  # the raw run has ended
+        self.s = 0.0  # the path parameter (raw samples from the first)
         self.sigma = 0.0  # the last step (raw samples per cycle)
 
     # --- the raw path ahead -------------------------------------------------------------------
 
     def append(self, row: tuple, poses: tuple) -> None:
         """Add the next raw sample (joints A.jt1..B.jt4 deg, and both poses)."""
+        if not self.rows:  # the first doubled: the spline starts on it, at rest
+            self._add(tuple(row), poses)
+        self._add(tuple(row), poses)
+
+    def _add(self, row: tuple, poses: tuple) -> None:
         rows = self.rows
-        rows.append(tuple(row))
+        rows.append(row)
         self.poses.append(poses)
-        self.bend.append(math.inf)
         n = len(rows)
         if n == 1:
             return
-        d = [q1 - q0 for q0, q1 in zip(rows[-2], row)]
-        inv = max((abs(x) / a for x, a in zip(d, self.a_plan)), default=0.0)
-        self.alpha.append(min(MAX_TIME_SCALE, 1.0 / inv) if inv > 0.0 else MAX_TIME_SCALE)
+        h = [q1 - q0 for q0, q1 in zip(rows[-2], row)]
+        inv = max(abs(x) / a for x, a in zip(h, self.a_plan))
+        self.h_alpha.append(min(MAX_TIME_SCALE, 1.0 / inv) if inv > 0.0 else MAX_TIME_SCALE)
         cap = MAX_TIME_SCALE
-        for x, v in zip(d, self.v_step):
+        for x, v in zip(h, self.v_step):
             if abs(x) * cap > v:
                 cap = v / abs(x)
         (pa0, pb0), (pa1, pb1) = self.poses[-2], poses
@@ -109,30 +123,24 @@ class Governor:
             step = math.dist(p0[:3], p1[:3])
             if step * cap > reach:  # the pace cap: max(1, programmed / raw speed)
                 cap = min(cap, max(1.0, reach / step))
-        self.seg_cap.append(cap)
-        if n >= 3:  # the bend at the sample before this one
-            bend = math.inf
-            for x1, q0, q1, a in zip(d, rows[-3], rows[-2], self.a_plan):
-                e = abs(x1 - (q1 - q0))
-                if e > 0.0:
-                    r = a / e
-                    bend = min(bend, r if r < 1.0 else math.sqrt(r))
-            self.bend[-2] = bend
-            self._finalise(n - 3)
+        self.h_cap.append(cap)
+        if n >= 3:  # the piece on the last three control points
+            i = n - 3
+            bend = MAX_TIME_SCALE
+            for q0, q1, q2, a in zip(rows[i], rows[i + 1], row, self.a_plan):
+                e = abs(q2 - 2.0 * q1 + q0)
+                if e * bend * bend > a:
+                    bend = math.sqrt(a / e)
+            self.piece_cap.append(min(self.h_cap[i], self.h_cap[i + 1], bend))
+            self.alpha.append(min(self.h_alpha[i], self.h_alpha[i + 1]))
+            self._finalise(i)
 
     def _finalise(self, j: int) -> None:
-        """Sample j's cap is known (its segments, the bends at it and its neighbours: a bend is
-        crossed at a steady pace, braking is done before it); the braking pass from it."""
-        seg, bend = self.seg_cap, self.bend
-        cap = min(bend[max(j - 1, 0)], bend[j], bend[j + 1] if j + 1 < len(bend) else math.inf)
-        if j > 0:
-            cap = min(cap, seg[j - 1])
-        if j < len(seg):
-            cap = min(cap, seg[j])
-        self.cap.append(cap)
-        bound = self.bound
-        bound.append(0.0)  # the last final sample: a stop until more is known
-        alpha = self.alpha
+        """Point j's cap is known (the pieces either side); the braking pass from it."""
+        pieces = self.piece_cap
+        self.cap.append(min(pieces[j - 1], pieces[j]) if j > 0 else pieces[0])
+        bound, alpha = self.bound, self.alpha
+        bound.append(0.0)  # the last final point: a stop until more is known
         k = len(bound) - 2
         while k >= 0:
             b = min(self._segment_cap(k - 1), self._segment_cap(k), math.sqrt(bound[k + 1] ** 2 + 2.0 * alpha[k]))
@@ -142,28 +150,31 @@ class Governor:
             k -= 1
 
     def _segment_cap(self, k: int) -> float:
-        """The largest sigma on segment k (k -> k + 1): the caps of both its ends."""
+        """The largest sigma on piece k and its neighbours (a bend is crossed at a steady pace:
+        braking and the bend's own acceleration are not both asked for at once)."""
         cap = self.cap
         return min(cap[k], cap[k + 1]) if k >= 0 else cap[0]
 
     def end(self) -> None:
-        """The raw run ended at the last sample appended: every sample is final, its last a stop."""
-        self.ended = True
-        for j in range(len(self.cap), len(self.rows)):
-            self._finalise(j)
+        """The raw run ended at the last sample appended: the last doubled (and one more point
+        past it, so that the piece ending on it is final); the output stops on it."""
+        if not self.ended:
+            self.ended = True
+            self._add(self.rows[-1], self.poses[-1])
+            self._add(self.rows[-1], self.poses[-1])
 
     @property
     def last(self) -> int:
-        """The last final sample (its index from the first): the output's stop for now."""
+        """The last final point (path parameter): the output's stop for now."""
         return self.base + len(self.cap) - 1
 
     def wanted(self) -> bool:
         """Does the horizon need more raw samples to brake from the next cycle's largest step?"""
         if self.ended:
             return False
-        ahead = self.last - self.s
         if len(self.cap) < 2:
             return True
+        ahead = self.last - self.s
         k = min(int(self.s) - self.base, len(self.alpha) - 1)
         alpha = self.alpha[k]
         up = min(MAX_TIME_SCALE, self.sigma + alpha)
@@ -172,15 +183,15 @@ class Governor:
     # --- one cycle ------------------------------------------------------------------------------
 
     def at(self, s: float) -> tuple[tuple, tuple, tuple]:
-        """Joints and both poses at path parameter ``s`` (linear between raw samples)."""
-        i = s - self.base
-        k = min(int(i), len(self.rows) - 2)
-        if k < 0:
-            return self.rows[0], *self.poses[0]
-        f = i - k
-        lerp = lambda x0, x1: tuple(a + f * (b - a) for a, b in zip(x0, x1))
-        (pa0, pb0), (pa1, pb1) = self.poses[k], self.poses[k + 1]
-        return lerp(self.rows[k], self.rows[k + 1]), lerp(pa0, pa1), lerp(pb0, pb1)
+        """Joints and both poses at path parameter ``s`` (the quadratic B-spline's piece there)."""
+        i = min(int(s - self.base), len(self.rows) - 3)
+        f = s - self.base - i
+        w0, w2 = 0.5 * (1.0 - f) * (1.0 - f), 0.5 * f * f
+        w1 = 1.0 - w0 - w2
+        mix = lambda x0, x1, x2: tuple(w0 * a + w1 * b + w2 * c for a, b, c in zip(x0, x1, x2))
+        (pa0, pb0), (pa1, pb1), (pa2, pb2) = self.poses[i], self.poses[i + 1], self.poses[i + 2]
+        rows = self.rows
+        return mix(rows[i], rows[i + 1], rows[i + 2]), mix(pa0, pa1, pa2), mix(pb0, pb1, pb2)
 
     def _brakes(self, s: float, step: float) -> bool:
         """Can the pair still brake to rest in the buffer after a step of ``step`` from ``s``?"""
@@ -272,6 +283,6 @@ class Governor:
     def _trim(self) -> None:
         used = int(self.s) - self.base
         if used > 2 * TRIM_BLOCK:
-            for name in ("rows", "poses", "seg_cap", "alpha", "bend", "cap", "bound"):
+            for name in ("rows", "poses", "h_cap", "h_alpha", "piece_cap", "alpha", "cap", "bound"):
                 del getattr(self, name)[:TRIM_BLOCK]
             self.base += TRIM_BLOCK

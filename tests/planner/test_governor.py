@@ -103,10 +103,7 @@ def test_the_settling_tail_is_crossed_faster_than_the_raw_run_takes_it(brisk):
 # --- seeded random plain cells -------------------------------------------------------------------
 
 @pytest.mark.slow
-@pytest.mark.parametrize("seed", [
-    pytest.param(11, marks=pytest.mark.xfail(reason="open: where the raw run ends with both robots at full speed the "
-                                                    "last approach breaks an acceleration limit (1.19 x)", strict=True)),
-    12, 13])
+@pytest.mark.parametrize("seed", [11, 12, 13])
 def test_random_plain_cells_online_within_limits_and_close_to_offline(seed):
     data = random_plain(np.random.default_rng(seed))
     data["sample_time"] = 0.004  # coarse: a quarter of the cycles at 1 ms
