@@ -57,8 +57,12 @@ PLAN_MARGIN = 0.8
 CHECK_MARGIN = 0.95
 #: The largest time scale (raw samples per cycle): it bounds the raw steps and IK per cycle.
 MAX_TIME_SCALE = 64.0
-#: The raw steps (generator, IK) the stepper runs at most per cycle to keep the horizon.
-MAX_RAW_STEPS = int(2 * MAX_TIME_SCALE) + 4
+#: The control points (raw rows through the IK) the stepper adds at most per cycle ...
+MAX_POINTS = int(2 * MAX_TIME_SCALE) + 4
+#: ... and the generator steps it runs at most per cycle for them (its CPU budget).
+MAX_RAW_STEPS = 256
+#: Where nothing binds (the settling tail) a control point is taken every few raw samples, up to this.
+MAX_STRIDE = 32
 #: Bisection steps for the largest admissible step each cycle.
 SEARCH_STEPS = 10
 #: Consumed raw samples are dropped in blocks of this many (a loop may run for hours).
@@ -87,6 +91,8 @@ class Governor:
         self.poses: list[tuple] = []  # (pose A in ZA, pose B in ZB) of each
         self.h_cap: list[float] = []  # per control segment i (P_i -> P_i+1): velocity and pace cap
         self.h_alpha: list[float] = []  # per control segment: the path acceleration A / |h|
+        self.h_stride: list[int] = []  # per control segment: its raw samples
+        self.stride = 1  # raw samples to the next control point
         self.piece_cap: list[float] = []  # per piece i: the largest sigma on it
         self.alpha: list[float] = []  # per piece: the path acceleration, samples / cycle^2
         self.cap: list[float] = []  # per final point: the caps of the pieces either side
@@ -102,9 +108,9 @@ class Governor:
         """Add the next raw sample (joints A.jt1..B.jt4 deg, and both poses)."""
         if not self.rows:  # the first doubled: the spline starts on it, at rest
             self._add(tuple(row), poses)
-        self._add(tuple(row), poses)
+        self._add(tuple(row), poses, self.stride)
 
-    def _add(self, row: tuple, poses: tuple) -> None:
+    def _add(self, row: tuple, poses: tuple, stride: int = 1) -> None:
         rows = self.rows
         rows.append(row)
         self.poses.append(poses)
@@ -120,10 +126,16 @@ class Governor:
                 cap = v / abs(x)
         (pa0, pb0), (pa1, pb1) = self.poses[-2], poses
         for p0, p1, reach in ((pa0, pa1, self.reach[0]), (pb0, pb1, self.reach[1])):
-            step = math.dist(p0[:3], p1[:3])
-            if step * cap > reach:  # the pace cap: max(1, programmed / raw speed)
-                cap = min(cap, max(1.0, reach / step))
+            step, reach = math.dist(p0[:3], p1[:3]), reach * stride
+            if step * cap > reach:  # the pace cap: max(1, programmed / raw speed), per point
+                cap = min(cap, max(stride, reach / step))
         self.h_cap.append(cap)
+        self.h_stride.append(stride)
+        # the stride: doubled while nothing binds at the largest time scale, halved where it does
+        if cap >= MAX_TIME_SCALE and self.stride < MAX_STRIDE:
+            self.stride *= 2
+        elif cap < 0.5 * MAX_TIME_SCALE and self.stride > 1:
+            self.stride //= 2
         if n >= 3:  # the piece on the last three control points
             i = n - 3
             bend = MAX_TIME_SCALE
@@ -203,14 +215,6 @@ class Governor:
             return x <= last + 1e-9  # the stop is exact only on the last sample
         k = int(x)
         room = math.sqrt(self.bound[k + 1] ** 2 + 2.0 * self.alpha[k] * (k + 1 - x))
-        if x + step > last - 2.0 * MAX_TIME_SCALE:
-            # near the end, one step more at the same pace must still leave room to brake: the
-            # last step lands exactly on the end and the rest follows it
-            ahead = x + step
-            if ahead >= last:
-                return False
-            j = int(ahead)
-            room = min(room, math.sqrt(self.bound[j + 1] ** 2 + 2.0 * self.alpha[j] * (j + 1 - ahead)))
         return step <= min(room, self._segment_cap(k)) * (1.0 + 1e-12)
 
     def _fits(self, row, last, v_last) -> bool:
@@ -277,12 +281,18 @@ class Governor:
         return self.s
 
     @property
+    def time_scale(self) -> float:
+        """Raw samples the output advanced in the last cycle (about: the stride where it is)."""
+        k = min(max(int(self.s) - self.base, 0), len(self.h_stride) - 1)
+        return self.sigma * (self.h_stride[k] if k >= 0 else 1)
+
+    @property
     def done(self) -> bool:
         return self.ended and self.s >= self.last
 
     def _trim(self) -> None:
         used = int(self.s) - self.base
         if used > 2 * TRIM_BLOCK:
-            for name in ("rows", "poses", "h_cap", "h_alpha", "piece_cap", "alpha", "cap", "bound"):
+            for name in ("rows", "poses", "h_cap", "h_alpha", "h_stride", "piece_cap", "alpha", "cap", "bound"):
                 del getattr(self, name)[:TRIM_BLOCK]
             self.base += TRIM_BLOCK

@@ -19,6 +19,7 @@ speeds itself (:meth:`OnlineStepper.set_override`, a feed-rate knob, with
 from __future__ import annotations
 
 import math
+from array import array
 from dataclasses import dataclass
 
 from coordmotion.limits.checks import DistanceFinding, PairLimits, ReachFindings, StepChecker, Violation, sort_violations
@@ -26,8 +27,8 @@ from coordmotion.limits.clearance import ClearanceStepper
 from coordmotion.limits.kinematics import ik_scalar_of
 from coordmotion.planner.cell import Cell
 from coordmotion.planner.frames import task2base_scalar_of
-from coordmotion.planner.generator import CoordinatedGenerator, motions_in_za
-from coordmotion.planner.governor import MAX_RAW_STEPS, Governor
+from coordmotion.planner.generator import CoordinatedGenerator, motions_in_za, run_batch
+from coordmotion.planner.governor import MAX_POINTS, MAX_RAW_STEPS, Governor
 
 
 @dataclass
@@ -62,6 +63,7 @@ class OnlineStepper:
             self.governor = Governor(self.limits.velocity, self.limits.acceleration, self.speeds, cell.sample_time)
         self.override, self.overrides = 1.0, (1.0, 1.0)
         self._k = 0  # governed: the output's cycles (the generator runs ahead)
+        self._scratch = array("d")  # governed: the batch's rows, not kept
         self._frames = {n: tuple(float(v) for v in cell.robots[n].task_in_base) for n in "AB"}
         self._links = {n: cell.robots[n].model.links for n in "AB"}
         self._offset = tuple(float(v) for v in cell.b_in_a)
@@ -176,10 +178,17 @@ class OnlineStepper:
     def _governed_cycle(self) -> Cycle:
         """The generator a horizon ahead (its samples to the governor), then the row it chose."""
         gov, gen, dt = self.governor, self.gen, self.cell.sample_time
-        for _ in range(MAX_RAW_STEPS):
-            if not gov.wanted():
+        budget = MAX_RAW_STEPS
+        for _ in range(MAX_POINTS):
+            if budget <= 0 or not gov.wanted():
                 break
-            gen.step()
+            stride = min(gov.stride, budget)
+            if stride == 1:
+                gen.step()
+            else:  # the batch form: the same cycles bit for bit, a third of the cost
+                run_batch(gen, stride, math.inf, self._scratch)
+                del self._scratch[:]
+            budget -= stride
             pose_a, pose_b, joints = self._solve()
             gov.append(joints, (pose_a, pose_b))
             if gen.done:
@@ -196,7 +205,7 @@ class OnlineStepper:
         self.override, self.overrides = share, (share, share)
         clear = self.clearance.push(joints)
         found = () if clear else tuple(f.violation() for f in self.clearance.new_findings())
-        return Cycle(t, pose_a, pose_b, joints, dl, ok and clear, gov.done, share, found, (share, share), gov.sigma)
+        return Cycle(t, pose_a, pose_b, joints, dl, ok and clear, gov.done, share, found, (share, share), gov.time_scale)
 
     def violations(self) -> list[Violation]:
         """Close the checks (rest after the last row) and list every violation so far."""
