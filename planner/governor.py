@@ -59,14 +59,15 @@ CHECK_MARGIN = 0.95
 MAX_TIME_SCALE = 64.0
 #: The control points (raw rows through the IK) the stepper adds at most per cycle ...
 MAX_POINTS = int(2 * MAX_TIME_SCALE) + 4
-#: ... and the generator steps it runs at most per cycle for them (its CPU budget).
-MAX_RAW_STEPS = 256
+#: ... and the generator steps it runs for them at most per millisecond of sample time (the
+#: CPU budget: about 0.2 ms of each ms on the loaded development machine, where they are batched).
+RAW_STEPS_PER_MS = 128
 #: Where nothing binds (the settling tail) a control point is taken every few raw samples, up to this.
 MAX_STRIDE = 32
 #: Bisection steps for the largest admissible step each cycle.
-SEARCH_STEPS = 10
+SEARCH_STEPS = 6
 #: Consumed raw samples are dropped in blocks of this many (a loop may run for hours).
-TRIM_BLOCK = 4096
+TRIM_BLOCK = 256
 
 
 class Governor:
@@ -190,7 +191,7 @@ class Governor:
         k = min(int(self.s) - self.base, len(self.alpha) - 1)
         alpha = self.alpha[k]
         up = min(MAX_TIME_SCALE, self.sigma + alpha)
-        return ahead < up * up / (2.0 * alpha) + 3.0 * up + 2.0 * MAX_TIME_SCALE + 2.0
+        return ahead < up * up / (2.0 * alpha) + 2.0 * up + 2.0
 
     # --- one cycle ------------------------------------------------------------------------------
 

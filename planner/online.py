@@ -28,7 +28,7 @@ from coordmotion.limits.kinematics import ik_scalar_of
 from coordmotion.planner.cell import Cell
 from coordmotion.planner.frames import task2base_scalar_of
 from coordmotion.planner.generator import CoordinatedGenerator, motions_in_za, run_batch
-from coordmotion.planner.governor import MAX_POINTS, MAX_RAW_STEPS, Governor
+from coordmotion.planner.governor import MAX_POINTS, RAW_STEPS_PER_MS, Governor
 
 
 @dataclass
@@ -64,6 +64,7 @@ class OnlineStepper:
         self.override, self.overrides = 1.0, (1.0, 1.0)
         self._k = 0  # governed: the output's cycles (the generator runs ahead)
         self._scratch = array("d")  # governed: the batch's rows, not kept
+        self._raw_budget = max(1, round(RAW_STEPS_PER_MS * cell.sample_time * 1000.0))
         self._frames = {n: tuple(float(v) for v in cell.robots[n].task_in_base) for n in "AB"}
         self._links = {n: cell.robots[n].model.links for n in "AB"}
         self._offset = tuple(float(v) for v in cell.b_in_a)
@@ -178,7 +179,7 @@ class OnlineStepper:
     def _governed_cycle(self) -> Cycle:
         """The generator a horizon ahead (its samples to the governor), then the row it chose."""
         gov, gen, dt = self.governor, self.gen, self.cell.sample_time
-        budget = MAX_RAW_STEPS
+        budget = self._raw_budget
         for _ in range(MAX_POINTS):
             if budget <= 0 or not gov.wanted():
                 break
