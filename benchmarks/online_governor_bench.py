@@ -11,8 +11,10 @@ time of 1, 2 or 4 ms and a go from ``plan``), each also as a brisk copy (both sp
 ``distance_tolerance = 5``). Per cell: ``plan``'s program duration (offline) and the governed
 :class:`~planner.online.OnlineStepper` run to its end (online), their ratio, whether it ended,
 the largest |v| / limit and |a| / limit of the online rows by finite differences at the period
-(rest before and after), and the largest |distance change| / tolerance. The summary gives
-p50 / p90 / max of online / offline per family, with the seed. Nothing is timed.
+(rest before and after), the largest |distance change| / tolerance and the CPU time (user +
+sys, ``time.process_time``) of the governed cycles, mean and largest per cycle. The summary gives
+p50 / p90 / max of online / offline per family, with the seed, and the median of the cells' mean
+CPU time per cycle. Only the CPU time is timed; on a loaded machine it is an upper estimate.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import argparse
 import datetime
 import json
 import sys
+import time
 import tomllib
 from pathlib import Path
 
@@ -43,16 +46,20 @@ ONLINE_GIVE_UP = 20.0
 def governed_run(cell, give_up_s: float) -> dict:
     """The governed online run of ``cell`` to its end (or ``give_up_s``), checked at the period."""
     stepper = OnlineStepper(cell, governor=True)
-    rows, worst_dl, c = [stepper.first[2]], 0.0, None
+    rows, worst_dl, c, cpu = [stepper.first[2]], 0.0, None, []
+    clock = time.process_time
     while c is None or not (c.done or c.t >= give_up_s):
+        t0 = clock()
         c = stepper.cycle()
+        cpu.append(clock() - t0)
         rows.append(c.joints)
         worst_dl = max(worst_dl, abs(c.distance_change))
     v, a, _ = fd(np.array(rows), cell.sample_time)  # at rest before and after
     vmax = np.concatenate([cell.robots[n].limits.velocity for n in "AB"])
     amax = np.concatenate([cell.robots[n].limits.acceleration for n in "AB"])
     return {"online_s": c.t, "ended": bool(c.done), "v_use": float((np.abs(v) / vmax).max()),
-            "a_use": float((np.abs(a) / amax).max()), "dl_use": worst_dl / cell.distance_tolerance}
+            "a_use": float((np.abs(a) / amax).max()), "dl_use": worst_dl / cell.distance_tolerance,
+            "cpu_us_mean": 1e6 * float(np.mean(cpu)), "cpu_us_p99": 1e6 * float(np.percentile(cpu, 99))}
 
 
 def random_plain(rng: np.random.Generator, tries: int = 400) -> dict | None:
@@ -109,9 +116,10 @@ def summary(rows: list[dict]) -> dict:
     out = {}
     for family in sorted({r["family"] for r in rows}) + ["all"]:
         ratios = np.array([r["ratio"] for r in rows if family in ("all", r["family"])])
+        cpu = [r["cpu_us_mean"] for r in rows if family in ("all", r["family"])]
         out[family] = {"n": int(ratios.size), "p50": float(np.percentile(ratios, 50)),
                        "p90": float(np.percentile(ratios, 90)), "max": float(ratios.max()),
-                       "over_1_3": int((ratios > 1.3).sum())}
+                       "over_1_3": int((ratios > 1.3).sum()), "cpu_us_per_cycle_median": float(np.median(cpu))}
     return out
 
 
@@ -130,7 +138,8 @@ def main(argv=None) -> int:
         if not args.json:
             print(f"{name:24s} {family:13s} offline {row['offline_s']:7.3f} s  online {row['online_s']:7.3f} s"
                   f"{'' if row['ended'] else ' (not ended)'}  ratio {row['ratio']:6.3f}  v/limit {row['v_use']:.3f}"
-                  f"  a/limit {row['a_use']:.3f}  |dl|/tol {row['dl_use']:.3f}", flush=True)
+                  f"  a/limit {row['a_use']:.3f}  |dl|/tol {row['dl_use']:.3f}"
+                  f"  cpu/cycle {row['cpu_us_mean']:.0f} us (p99 {row['cpu_us_p99']:.0f})", flush=True)
     result = {"seed": args.seed, "n_random": args.n, "summary": summary(rows), "cells": rows}
     if args.json:
         print(json.dumps(result, indent=1))
@@ -138,7 +147,7 @@ def main(argv=None) -> int:
         print(f"seed {args.seed}: online / offline")
         for family, s in result["summary"].items():
             print(f"  {family:13s} n {s['n']:3d}  p50 {s['p50']:.3f}  p90 {s['p90']:.3f}  max {s['max']:.3f}"
-                  f"  over 1.3: {s['over_1_3']}")
+                  f"  over 1.3: {s['over_1_3']}  cpu/cycle median {s['cpu_us_per_cycle_median']:.0f} us")
     return 0
 
 

@@ -152,8 +152,12 @@ class Governor:
         """Point j's cap is known (the pieces either side); the braking pass from it."""
         pieces = self.piece_cap
         self.cap.append(min(pieces[j - 1], pieces[j]) if j > 0 else pieces[0])
+        self.bound.append(0.0)  # the last final point: a stop until more is known
+        self._back()
+
+    def _back(self) -> None:
+        """The braking pass back from the last final point, until nothing earlier changes."""
         bound, alpha = self.bound, self.alpha
-        bound.append(0.0)  # the last final point: a stop until more is known
         k = len(bound) - 2
         while k >= 0:
             b = min(self._segment_cap(k - 1), self._segment_cap(k), math.sqrt(bound[k + 1] ** 2 + 2.0 * alpha[k]))
@@ -175,6 +179,11 @@ class Governor:
             self.ended = True
             self._add(self.rows[-1], self.poses[-1])
             self._add(self.rows[-1], self.poses[-1])
+            # the piece onto the end point ends with zero slope: the curve itself stops there, so
+            # it is crossed at its own cap (its bend) rather than braked to rest in the path
+            # parameter on top of its curvature
+            self.bound[-1] = self.piece_cap[len(self.bound) - 2]
+            self._back()
 
     @property
     def last(self) -> int:

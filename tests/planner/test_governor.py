@@ -15,6 +15,7 @@ import pytest
 
 from benchmarks.online_governor_bench import random_plain
 from coordmotion.planner.cell import load_cell, parse_cell
+from coordmotion.planner.governor import CHECK_MARGIN, PLAN_MARGIN, Governor
 from coordmotion.planner.online import OnlineStepper
 from coordmotion.planner.pipeline import plan
 from tests.helpers import PAPER_CELL, fd
@@ -65,6 +66,44 @@ def test_governed_online_rows_meet_velocity_and_acceleration_limits(path):
     # the time scale (raw samples a cycle) starts from rest and never runs backward
     assert cycles[0].time_scale <= 1.0 and min(c.time_scale for c in cycles) >= 0.0
     assert all(0.0 <= c.override <= 1.0 and c.overrides == (c.override, c.override) for c in cycles)
+
+
+# --- the re-timing alone, on a path timed by hand --------------------------------------------------
+
+def trapezoid_s(distance: float, v: float, a: float) -> float:
+    """Rest-to-rest minimum time of a double integrator over ``distance`` under |v|, |a| limits."""
+    return distance / v + v / a if distance >= v * v / a else 2.0 * math.sqrt(distance / a)
+
+
+def test_a_straight_joint_motion_is_retimed_like_a_trapezoid():
+    """One joint moving 0.05 deg per raw sample for 2000 samples (100 deg, the raw run at 50 deg/s)
+    and no TCP motion (no pace cap): the governor's rows meet the limits by finite differences,
+    start and end on the raw rows, and take between the true limits' trapezoid (1.25 s) and the
+    trapezoid of the shares it plans with (velocity CHECK_MARGIN, acceleration PLAN_MARGIN)."""
+    dt, vmax, amax, step_deg, samples = 0.001, 100.0, 400.0, 0.05, 2000
+    gov = Governor([vmax] * 8, [amax] * 8, (100.0, 100.0), dt)
+    still = ((0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0))
+    raw = lambda k: (k * step_deg,) + (0.0,) * 7
+    fed = 0
+    gov.append(raw(0), still)
+    rows, v = [raw(0)], [0.0] * 8
+    while not gov.done and len(rows) < 10 * samples:
+        while gov.wanted() and fed < samples:
+            fed += 1
+            gov.append(raw(fed), still)
+            if fed == samples:
+                gov.end()
+        gov.advance(rows[-1], v, dt)
+        row = gov.at(gov.s)[0]
+        v = [(q - q0) / dt for q, q0 in zip(row, rows[-1])]
+        rows.append(row)
+    assert gov.done and rows[-1] == raw(samples)
+    joint = np.array(rows)[:, 0]
+    vel, acc, _ = fd(joint[:, None], dt)
+    assert np.abs(vel).max() <= vmax and np.abs(acc).max() <= amax
+    duration = (len(rows) - 1) * dt
+    assert trapezoid_s(100.0, vmax, amax) <= duration
+    assert duration <= 1.03 * trapezoid_s(100.0, CHECK_MARGIN * vmax, PLAN_MARGIN * amax) + 0.01
 
 
 # --- the paper's layout at brisk speeds ----------------------------------------------------------
