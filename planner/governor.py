@@ -61,7 +61,7 @@ MAX_TIME_SCALE = 64.0
 MAX_POINTS = int(2 * MAX_TIME_SCALE) + 4
 #: ... and the generator steps it runs for them at most per millisecond of sample time (the
 #: CPU budget: about 0.2 ms of each ms on the loaded development machine, where they are batched).
-RAW_STEPS_PER_MS = 128
+RAW_STEPS_PER_MS = 256
 #: Where nothing binds (the settling tail) a control point is taken every few raw samples, up to this.
 MAX_STRIDE = 32
 #: Bisection steps for the largest admissible step each cycle.
@@ -96,9 +96,12 @@ class Governor:
         self.stride = 1  # raw samples to the next control point
         self.piece_cap: list[float] = []  # per piece i: the largest sigma on it
         self.alpha: list[float] = []  # per piece: the path acceleration, samples / cycle^2
+        self.shape: list[tuple] = []  # per piece: each joint's largest |slope| and its |curvature|
+        self.brake: list[float] = []  # per piece: the path deceleration left beside its curvature
         self.cap: list[float] = []  # per final point: the caps of the pieces either side
         self.bound: list[float] = []  # per final point: the largest sigma that can still brake
         self.base = 0
+        self._dirty = False  # points were added since the last braking pass
         self.ended = False  # the raw run has ended
         self.s = 0.0  # the path parameter (raw samples from the first)
         self.sigma = 0.0  # the last step (raw samples per cycle)
@@ -146,6 +149,9 @@ class Governor:
                     bend = math.sqrt(a / e)
             self.piece_cap.append(min(self.h_cap[i], self.h_cap[i + 1], bend))
             self.alpha.append(min(self.h_alpha[i], self.h_alpha[i + 1]))
+            self.shape.append(tuple((max(abs(q1 - q0), abs(q2 - q1)), abs(q2 - 2.0 * q1 + q0))
+                                    for q0, q1, q2 in zip(rows[i], rows[i + 1], row)))
+            self.brake.append(self.alpha[-1])
             self._finalise(i)
 
     def _finalise(self, j: int) -> None:
@@ -153,14 +159,25 @@ class Governor:
         pieces = self.piece_cap
         self.cap.append(min(pieces[j - 1], pieces[j]) if j > 0 else pieces[0])
         self.bound.append(0.0)  # the last final point: a stop until more is known
-        self._back()
+        self._dirty = True  # the braking pass runs once a cycle, in advance()
 
     def _back(self) -> None:
         """The braking pass back from the last final point, until nothing earlier changes."""
-        bound, alpha = self.bound, self.alpha
+        bound, alpha, brake = self.bound, self.alpha, self.brake
         k = len(bound) - 2
-        while k >= 0:
-            b = min(self._segment_cap(k - 1), self._segment_cap(k), math.sqrt(bound[k + 1] ** 2 + 2.0 * alpha[k]))
+        behind = int(self.s) - self.base  # the points the output has passed no longer matter
+        while k >= behind and k >= 0:
+            cap = min(self._segment_cap(k - 1), self._segment_cap(k))
+            after = bound[k + 1] ** 2
+            # the deceleration the joints leave beside the curvature's own acceleration, at the
+            # largest sigma the piece could have (so at any sigma it has)
+            top = min(cap, math.sqrt(after + 2.0 * alpha[k]))
+            left = alpha[k]
+            for (slope, curvature), a in zip(self.shape[k], self.a_plan):
+                if slope > 0.0:
+                    left = min(left, max(0.0, a - curvature * top * top) / slope)
+            brake[k] = left
+            b = min(cap, math.sqrt(after + 2.0 * left))
             if b == bound[k] and k < len(bound) - 2:
                 break
             bound[k] = b
@@ -183,7 +200,7 @@ class Governor:
             # it is crossed at its own cap (its bend) rather than braked to rest in the path
             # parameter on top of its curvature
             self.bound[-1] = self.piece_cap[len(self.bound) - 2]
-            self._back()
+            self._dirty = True
 
     @property
     def last(self) -> int:
@@ -199,8 +216,9 @@ class Governor:
         ahead = self.last - self.s
         k = min(int(self.s) - self.base, len(self.alpha) - 1)
         alpha = self.alpha[k]
+        brake = max(min(self.brake[k:k + 2]), 0.25 * alpha)  # what the curvature leaves to brake with
         up = min(MAX_TIME_SCALE, self.sigma + alpha)
-        return ahead < up * up / (2.0 * alpha) + 2.0 * up + 2.0
+        return ahead < up * up / (2.0 * brake) + 2.0 * up + 2.0
 
     # --- one cycle ------------------------------------------------------------------------------
 
@@ -224,7 +242,7 @@ class Governor:
         if x >= last - 1e-9:
             return x <= last + 1e-9  # the stop is exact only on the last sample
         k = int(x)
-        room = math.sqrt(self.bound[k + 1] ** 2 + 2.0 * self.alpha[k] * (k + 1 - x))
+        room = math.sqrt(self.bound[k + 1] ** 2 + 2.0 * self.brake[k] * (k + 1 - x))
         return step <= min(room, self._segment_cap(k)) * (1.0 + 1e-12)
 
     def _fits(self, row, last, v_last) -> bool:
@@ -233,6 +251,17 @@ class Governor:
             if abs(x) > vm or abs(x - v0) > am:
                 return False
         return True
+
+    @staticmethod
+    def _largest(low: float, high: float, admissible, steps: int = SEARCH_STEPS) -> float:
+        """Bisection: the largest step in [low, high] found admissible (``low`` is)."""
+        for _ in range(steps):
+            mid = 0.5 * (low + high)
+            if admissible(mid):
+                low = mid
+            else:
+                high = mid
+        return low
 
     def _usage(self, row, last, v_last) -> float:
         """The largest share of a v or a limit (of the check's margin) the row would use."""
@@ -244,6 +273,9 @@ class Governor:
 
         ``last`` is the last written row, ``v_last`` its velocity (deg/s). Returns the new ``s``.
         """
+        if self._dirty:
+            self._back()
+            self._dirty = False
         s, sigma = self.s, self.sigma
         end = self.last
         v0 = [v * dt for v in v_last]
@@ -251,39 +283,37 @@ class Governor:
         alpha = self.alpha[k] if k >= 0 else 0.0
         top = max(0.0, min(end - s, MAX_TIME_SCALE, sigma + alpha))
 
-        def ok(step: float) -> bool:
-            if not self._brakes(s, step):
-                return False
+        def fits(step: float) -> bool:
             row = self.at(s + step)[0]
             if not self._fits(row, last, v0):
                 return False
-            # onto the last final sample: the row after may be the same (rest), so stop from it
+            # onto the last final point: the row after may be the same (rest), so stop from it
             return s + step < end - 1e-9 or self._fits(row, row, [q0 - q for q, q0 in zip(row, last)]) or step == 0.0
 
+        brakes = lambda step: self._brakes(s, step)
         if top <= 0.0:
             step = 0.0
-        elif ok(top):
+        elif brakes(top) and fits(top):
             step = top
         else:
-            low = None
-            for m in (1.0, 2.0, 4.0, 8.0):
-                c = max(0.0, min(top, sigma - (m - 1.0) * alpha))
-                if ok(c):
-                    low = c
-                    break
-            if low is None:  # no step keeps every limit: the one that breaks them least
-                steps = [max(0.0, min(top, sigma - m * alpha)) for m in (-1.0, 0.0, 1.0, 2.0, 4.0)]
-                braked = [c for c in steps if self._brakes(s, c)] or steps
-                step = min(braked, key=lambda c: self._usage(self.at(s + c)[0], last, v0))
-            else:
-                high = top
-                for _ in range(SEARCH_STEPS):
-                    mid = 0.5 * (low + high)
-                    if ok(mid):
-                        low = mid
-                    else:
-                        high = mid
-                step = low
+            # the largest step the braking bound allows (the smaller, the easier) ...
+            if brakes(top):
+                most = top
+            else:  # bracketed near sigma, so the bisection's resolution is a share of alpha
+                floor = max(0.0, min(top, sigma - 4.0 * alpha))
+                most = self._largest(floor, top, brakes, 2 * SEARCH_STEPS) if brakes(floor) else \
+                    self._largest(0.0, floor, brakes, 2 * SEARCH_STEPS)
+            if fits(most):
+                step = most
+            else:  # ... and the largest step below it the row's limits allow (an interval about sigma)
+                low = next((c for c in (sigma, sigma - 0.25 * alpha, sigma - 0.5 * alpha, sigma - alpha,
+                                        sigma - 2.0 * alpha, sigma - 4.0 * alpha, 0.0)
+                            if 0.0 <= c <= most and fits(c)), None)
+                if low is not None:
+                    step = self._largest(low, most, fits)
+                else:  # no step keeps every limit: the one that breaks them least
+                    steps = [max(0.0, min(most, sigma - m * alpha)) for m in (0.0, 0.5, 1.0, 2.0, 4.0)]
+                    step = min(steps, key=lambda c: self._usage(self.at(s + c)[0], last, v0))
         if end - (s + step) < 1e-9 and self.ended:
             step = end - s
         self.s, self.sigma = s + step, step
@@ -303,6 +333,6 @@ class Governor:
     def _trim(self) -> None:
         used = int(self.s) - self.base
         if used > 2 * TRIM_BLOCK:
-            for name in ("rows", "poses", "h_cap", "h_alpha", "h_stride", "piece_cap", "alpha", "cap", "bound"):
+            for name in ("rows", "poses", "h_cap", "h_alpha", "h_stride", "piece_cap", "alpha", "shape", "brake", "cap", "bound"):
                 del getattr(self, name)[:TRIM_BLOCK]
             self.base += TRIM_BLOCK
