@@ -3,48 +3,51 @@
 What the offline program does with a whole raw run (the paper's generator at its programmed
 speeds, then a time-optimal timing of that path within the limits), the governor does online
 over a receding horizon. The paper's generator, PI distance corrector included, runs unchanged
-at override 1 a little ahead of the output (:class:`~planner.online.OnlineStepper` steps it and
-hands each sample's joints to :meth:`Governor.append`); the governor chooses, each control
-cycle, how far along those raw samples the output moves: ``s``, the path parameter in raw
-samples, advances by a time scale ``sigma`` (raw samples per cycle; 1 is the raw run's own
-timing). The joints written are the raw rows interpolated linearly at ``s``.
+at override 1 ahead of the output (:class:`~planner.online.OnlineStepper` steps it and hands its
+rows to :meth:`Governor.append`, each TCP pair first moved half the distance change each along
+its line: the offline ``rigid-length`` repair, so the length written is the start distance).
+The output follows the uniform quadratic B-spline whose control points are those rows (the
+first and last doubled, so it starts and ends on them at rest): on straight-line motion it is
+the raw path, and where the generator bends the joint path (a robot stops dead on its goal) the
+bend is spread over one sample. Each cycle the governor chooses how far along it to go: the path
+parameter ``s`` (control points) advances by ``sigma`` per cycle; 1 point per cycle with one raw
+sample per point is the raw run's own timing.
 
-The joint limits are mapped to the path parameter per raw segment k (joints d_k = q_k+1 - q_k,
-deg per sample), as in a phase-plane timing (TOPP): the velocity bound sigma <= V / |d_k| with
-V = v_max dt; the acceleration along the path alpha_k = A / |d_k| (samples per cycle^2) with
-A = a_max dt^2; at a sample where the path bends (e_k = d_k - d_k-1) sigma max(1, sigma) |e_k|
-<= A, the per-cycle change of the joint step a bend makes (a robot's arrival, where the paper's
-generator stops it dead, is such a bend: there the pair slows nearly to rest, as offline); and
-the pace cap of the offline program, no TCP faster than the larger of its programmed speed and
-its raw speed there (sigma <= max(1, v dt / |step of the TCP|)). A backward pass gives the
-largest sigma at each buffered sample from which the pair can still brake to rest at the end of
-the buffer (``sqrt(sigma_k+1^2 + 2 alpha_k)``, the braking law of a 1-D double integrator in the
-path parameter); the end of the buffer counts as a stop until the raw run has ended there, so
-the horizon the stepper keeps is the braking distance. Each cycle the governor takes the largest
-step up to the previous step + alpha that both the braking bound and a look-ahead of the row it
-would write (its finite differences against the last row and velocity, within
-``CHECK_MARGIN`` of every v and a limit) allow, found by bisection.
+The joint limits are mapped to the path parameter per piece i of the spline (slopes h_i,
+h_i+1, curvature e_i = h_i+1 - h_i per joint, deg per point), as in a phase-plane timing (TOPP):
+velocity sigma <= V / |h| (V = CHECK_MARGIN v_max dt); the bend sigma^2 |e| <= A (A =
+PLAN_MARGIN a_max dt^2); the pace cap of the offline program, no TCP faster than the larger of
+its programmed speed and its raw speed there; and the path deceleration left beside the
+curvature's own acceleration, (A - |e| sigma^2) / |h|. A backward pass gives the largest sigma
+at each point from which the pair can still brake to rest at the end of the horizon
+(sqrt(sigma_i+1^2 + 2 decel), a 1-D double integrator in the path parameter; a bend is crossed
+at a steady pace, braking done before it; the piece onto the end stops by its own curvature).
+The end of the horizon counts as a stop until the raw run has ended there, so the stepper keeps
+the raw run a braking distance ahead. Each cycle the step is the largest up to sigma + decel
+that the braking bound allows and, below that, the largest whose row (its finite differences
+against the last row and velocity) keeps every joint within CHECK_MARGIN of its v and a limits
+(bracketed bisections); where no step does, the one that breaks them least.
 
-Because the output follows the raw path, where the corrector's settling tail moves the TCPs by
-hundredths of a millimetre the time scale rises (up to ``MAX_TIME_SCALE``): the tail is crossed
-in a few cycles, as the offline program crosses it, instead of in the corrector's own time.
-The object's length is kept as the offline program keeps it: each raw sample's TCPs are moved
-half the distance change each along their line (the ``rigid-length`` repair), so the written
-length is exact; the corrector's state is the paper's.
+Where nothing binds, in the corrector's settling tail (seconds of raw time over hundredths of a
+millimetre), a control point is taken every few raw samples (doubling up to MAX_STRIDE) and the
+generator's steps run in their batch form, within RAW_STEPS_PER_MS of CPU budget: the tail is
+crossed in tens of milliseconds, as the offline program crosses it, instead of in the
+corrector's own time. The CPU budget bounds that speed: a raw tail of 28 s at 1 ms takes 0.11 s.
 
-Measured (``python benchmarks/online_governor_bench.py --seed 1 --n 10``, the seed this method
-was developed on), governed online / offline program: bundled cells 1.00-1.002; the brisk paper
-layout 1.08 (1 ms), 1.04 (4 ms), 1.28 (600 / 1000 mm/s); random plain cells p50 1.01, max 1.03;
-their brisk copies p50 1.26, p90 1.66, max 1.96. Before, with the previous method (a pace
-rate-limited to 2 / s, each robot braked by sqrt(2 a e), a settling rule; its tried-and-dropped
-variants: a faster rate, a faster rise, a TCP ramp floor, the landing offset, a distance
-look-ahead): 1.24 / 1.33 / 1.48, plain p50 1.29 max 1.48, brisk p50 2.50 max 3.13, bounded by
-ramps of 0.5 s each way and the corrector's settling run in real time. With MAX_TIME_SCALE 16
-the tail bounded it (600 / 1000 mm/s 1.71: 19 s of raw tail); 64 gives 1.28. Open: the arrival
-corners are crossed nearly at rest (the linear interpolation makes each a point bend); where the
-raw run ends with both robots at full speed the last approach can still break an acceleration
-limit (1.19 x on seed 11 at 4 ms); the CPU per cycle grows with the time scale (up to about
-0.4 ms while the tail is crossed at 64 raw samples a cycle).
+MEASURED
+
+Tried on the way (``--seed 1``): linear interpolation between raw rows (each arrival a point
+bend, crossed at A / |e|, nearly at rest: brisk paper layout 600 / 1000 mm/s 1.28, random brisk
+max 1.96); a time scale of at most 16 raw samples a cycle and one control point per raw sample
+(the tail bounded it: 600 / 1000 mm/s 1.71 with 19 s of raw tail); braking with the whole
+acceleration share beside the curvature (1.08 x a on a random brisk cell), and with the
+landing rule of one step more (it broke the limits where it switched on). The previous method
+(a shared pace rate-limited to 2 / s, each robot braked by sqrt(2 a e) near its goal, a settling
+rule; its own tried-and-dropped variants were a faster rate, a faster rise, a TCP ramp floor,
+the landing offset and a distance look-ahead) measured 1.24 / 1.33 / 1.48 on the brisk paper
+layouts, random plain p50 1.29 max 1.48, brisk copies p50 2.50 max 3.13, bounded by ramps of
+0.5 s each way and the corrector's settling run in real time; it did not keep the object's
+length (up to 26 x the tolerance on a random plain cell).
 """
 
 from __future__ import annotations
@@ -287,8 +290,14 @@ class Governor:
             row = self.at(s + step)[0]
             if not self._fits(row, last, v0):
                 return False
-            # onto the last final point: the row after may be the same (rest), so stop from it
-            return s + step < end - 1e-9 or self._fits(row, row, [q0 - q for q, q0 in zip(row, last)]) or step == 0.0
+            x = s + step
+            if x >= end - 1e-9:  # onto the last final point: the row after may be the same (rest)
+                return step == 0.0 or self._fits(row, row, [q0 - q for q, q0 in zip(row, last)])
+            if self.ended and x > end - 1.0:  # in the piece onto the end: the landing must fit next
+                goal = self.at(end)[0]
+                v1 = [q - q0 for q, q0 in zip(row, last)]
+                return self._fits(goal, row, v1) and self._fits(goal, goal, [q0 - q for q, q0 in zip(goal, row)])
+            return True
 
         brakes = lambda step: self._brakes(s, step)
         if top <= 0.0:

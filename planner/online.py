@@ -42,7 +42,7 @@ class Cycle:
     distance_change: float  # mm
     ok: bool  # every check held at this cycle
     done: bool
-    override: float  # the pace: the share of the programmed speeds the limits allowed
+    override: float  # the share of the programmed speeds (governed: min(1, time_scale))
     clearance: tuple = ()  # Violations (kind "clearance") of the pairs first too close at this cycle
     overrides: tuple = (1.0, 1.0)  # A's and B's own override this cycle
     time_scale: float = 1.0  # governed: raw samples the output advanced this cycle (1: the raw timing)
@@ -89,7 +89,8 @@ class OnlineStepper:
         ox, oy, oz = self._offset
         ax, ay, az, gamma_a = a[0], a[1], a[2], g.gamma_a
         bx, by, bz, gamma_b = b[0] - ox, b[1] - oy, b[2] - oz, g.gamma_b
-        if self.governor is not None and g.dl != 0.0:  # rigid-length: half the change each, along the line
+        if self.governor is not None and g.dl != 0.0 and g.dl + g.l0 > 0.0:
+            # rigid-length (as offline): both TCPs moved half the change each along their line
             vx, vy, vz = b[0] - ax, b[1] - ay, b[2] - az
             f = 0.5 * g.dl / (g.dl + g.l0)
             ax, ay, az = ax + f * vx, ay + f * vy, az + f * vz
@@ -116,8 +117,8 @@ class OnlineStepper:
         """The speed overrides the next cycles run with, each in [0, 1].
 
         ``override`` scales both programmed speeds; ``overrides`` (A's, B's), when given, are what
-        each robot runs with instead (the governor's pace held to each robot's braking cap). With
-        ``governor=True`` the governor sets them again every cycle.
+        each robot runs with instead. For a loop without the governor: with ``governor=True`` the
+        generator runs at its programmed speeds and the governor re-times the output instead.
         """
         oa, ob = (override, override) if overrides is None else overrides
         if not (0.0 <= override <= 1.0 and 0.0 <= oa <= 1.0 and 0.0 <= ob <= 1.0):  # NaN fails too
@@ -202,7 +203,7 @@ class OnlineStepper:
         ox, oy, oz = self._offset
         dl = math.dist(pose_a[:3], (pose_b[0] + ox, pose_b[1] + oy, pose_b[2] + oz)) - gen.l0
         ok = self.distance.note(t, dl) and ok
-        share = min(1.0, gov.sigma)
+        share = min(1.0, gov.time_scale)
         self.override, self.overrides = share, (share, share)
         clear = self.clearance.push(joints)
         found = () if clear else tuple(f.violation() for f in self.clearance.new_findings())
