@@ -67,6 +67,8 @@ MAX_POINTS = int(2 * MAX_TIME_SCALE) + 4
 RAW_STEPS_PER_MS = 256
 #: Where nothing binds (the settling tail) a control point is taken every few raw samples, up to this.
 MAX_STRIDE = 32
+#: The braking pass runs once this many new points have gathered (or the output nears the last).
+PASS_EVERY = 16
 #: Bisection steps for the largest admissible step each cycle.
 SEARCH_STEPS = 6
 #: Consumed raw samples are dropped in blocks of this many (a loop may run for hours).
@@ -104,7 +106,8 @@ class Governor:
         self.cap: list[float] = []  # per final point: the caps of the pieces either side
         self.bound: list[float] = []  # per final point: the largest sigma that can still brake
         self.base = 0
-        self._dirty = False  # points were added since the last braking pass
+        self._dirty = 0  # points finalised since the last braking pass
+        self._passed = 0  # the last final point when it ran (path parameter)
         self.ended = False  # the raw run has ended
         self.s = 0.0  # the path parameter (raw samples from the first)
         self.sigma = 0.0  # the last step (raw samples per cycle)
@@ -162,12 +165,13 @@ class Governor:
         pieces = self.piece_cap
         self.cap.append(min(pieces[j - 1], pieces[j]) if j > 0 else pieces[0])
         self.bound.append(0.0)  # the last final point: a stop until more is known
-        self._dirty = True  # the braking pass runs once a cycle, in advance()
+        self._dirty += 1  # the braking pass runs in advance(), every PASS_EVERY points
 
     def _back(self) -> None:
-        """The braking pass back from the last final point, until nothing earlier changes."""
+        """The braking pass back from the last final point until a bound is unchanged (or the
+        output's own point is passed)."""
         bound, alpha, brake = self.bound, self.alpha, self.brake
-        k = len(bound) - 2
+        k = start = len(bound) - 2
         behind = int(self.s) - self.base  # the points the output has passed no longer matter
         while k >= behind and k >= 0:
             cap = min(self._segment_cap(k - 1), self._segment_cap(k))
@@ -181,8 +185,8 @@ class Governor:
                     left = min(left, max(0.0, a - curvature * top * top) / slope)
             brake[k] = left
             b = min(cap, math.sqrt(after + 2.0 * left))
-            if b == bound[k] and k < len(bound) - 2:
-                break
+            if b == bound[k] and k < start:
+                return
             bound[k] = b
             k -= 1
 
@@ -203,25 +207,27 @@ class Governor:
             # it is crossed at its own cap (its bend) rather than braked to rest in the path
             # parameter on top of its curvature
             self.bound[-1] = self.piece_cap[len(self.bound) - 2]
-            self._dirty = True
+            self._dirty = PASS_EVERY
 
     @property
     def last(self) -> int:
         """The last final point (path parameter): the output's stop for now."""
         return self.base + len(self.cap) - 1
 
-    def wanted(self) -> bool:
-        """Does the horizon need more raw samples to brake from the next cycle's largest step?"""
-        if self.ended:
-            return False
+    def _need(self) -> float:
+        """The points ahead of the output the next cycle's largest step needs to brake from."""
         if len(self.cap) < 2:
-            return True
-        ahead = self.last - self.s
+            return math.inf
         k = min(int(self.s) - self.base, len(self.alpha) - 1)
         alpha = self.alpha[k]
         brake = max(min(self.brake[k:k + 2]), 0.25 * alpha)  # what the curvature leaves to brake with
         up = min(MAX_TIME_SCALE, self.sigma + alpha)
-        return ahead < up * up / (2.0 * brake) + 2.0 * up + 2.0
+        return up * up / (2.0 * brake) + 2.0 * up + 2.0
+
+    def wanted(self) -> bool:
+        """Does the horizon need more raw samples (the braking distance, and the points the
+        braking pass gathers before it runs)?"""
+        return not self.ended and self.last - self.s < self._need() + 2 * PASS_EVERY
 
     # --- one cycle ------------------------------------------------------------------------------
 
@@ -276,9 +282,12 @@ class Governor:
 
         ``last`` is the last written row, ``v_last`` its velocity (deg/s). Returns the new ``s``.
         """
-        if self._dirty:
+        # the pass costs the braking distance in points (every bound near the end rises with it),
+        # so it runs every PASS_EVERY points, or sooner where the output nears its last end:
+        # until then the bounds it left (braking to a nearer stop) are lower, so still safe
+        if self._dirty >= PASS_EVERY or (self._dirty and self._passed - self.s < self._need()):
             self._back()
-            self._dirty = False
+            self._dirty, self._passed = 0, self.last
         s, sigma = self.s, self.sigma
         end = self.last
         v0 = [v * dt for v in v_last]
