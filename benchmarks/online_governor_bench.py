@@ -59,7 +59,8 @@ def governed_run(cell, give_up_s: float) -> dict:
     amax = np.concatenate([cell.robots[n].limits.acceleration for n in "AB"])
     return {"online_s": c.t, "ended": bool(c.done), "v_use": float((np.abs(v) / vmax).max()),
             "a_use": float((np.abs(a) / amax).max()), "dl_use": worst_dl / cell.distance_tolerance,
-            "cpu_us_mean": 1e6 * float(np.mean(cpu)), "cpu_us_p99": 1e6 * float(np.percentile(cpu, 99))}
+            "cpu_us_mean": 1e6 * float(np.mean(cpu)), "cpu_us_p99": 1e6 * float(np.percentile(cpu, 99)),
+            "cpu_p99_share_of_period": float(np.percentile(cpu, 99)) / cell.sample_time}
 
 
 def random_plain(rng: np.random.Generator, tries: int = 400) -> dict | None:
@@ -139,7 +140,8 @@ def main(argv=None) -> int:
             print(f"{name:24s} {family:13s} offline {row['offline_s']:7.3f} s  online {row['online_s']:7.3f} s"
                   f"{'' if row['ended'] else ' (not ended)'}  ratio {row['ratio']:6.3f}  v/limit {row['v_use']:.3f}"
                   f"  a/limit {row['a_use']:.3f}  |dl|/tol {row['dl_use']:.3f}"
-                  f"  cpu/cycle {row['cpu_us_mean']:.0f} us (p99 {row['cpu_us_p99']:.0f})", flush=True)
+                  f"  cpu/cycle {row['cpu_us_mean']:.0f} us (p99 {row['cpu_us_p99']:.0f},"
+                  f" {row['cpu_p99_share_of_period']:.0%} of the period)", flush=True)
     result = {"seed": args.seed, "n_random": args.n, "summary": summary(rows), "cells": rows}
     if args.json:
         print(json.dumps(result, indent=1))
