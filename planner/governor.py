@@ -34,7 +34,20 @@ generator's steps run in their batch form, within RAW_STEPS_PER_MS of CPU budget
 crossed in tens of milliseconds, as the offline program crosses it, instead of in the
 corrector's own time. The CPU budget bounds that speed: a raw tail of 28 s at 1 ms takes 0.11 s.
 
-MEASURED
+Measured (``python benchmarks/online_governor_bench.py --seed S --n 10``; seed 1 is the one the
+method was developed on, 8080, 31337 and 11 gave single cells that were diagnosed; 20261218, 99
+and 4242 were not used), governed online / offline program: the bundled cells 1.000-1.001; the
+brisk paper layout 1.011 (300 / 500 mm/s, 1 ms), 1.001 (4 ms), 1.057 (600 / 1000 mm/s), 1.051
+(brisk-velocity); random plain cells p50 1.001-1.004, max 1.007-1.035; their brisk copies (speeds
+x 4) p50 1.021-1.046, p90 1.07-1.14, max 1.11-1.19; on all six seeds (90 random cells) none over 1.3.
+Every online row within 95 % of each v and a limit (finite differences, rest before and after);
+the written length within 0.4 % of the distance tolerance of the start distance. CPU time per
+cycle on the loaded development machine (load 4-11 on 2 cores; the previous method 29-34 us mean,
+p99 61-88 us): mean 88-131 us, p50 74-84 us, p99 250-720 us (the tail's cycles, which run up to
+RAW_STEPS_PER_MS generator steps), at most about the period at p99 on random brisk cells at 1-2
+ms; single cycles of several ms are the calling process's garbage collection (gone with
+``gc.disable()``). The CPU budget is the knob: at 128 steps per ms a cell with 28 s of raw tail
+at 1 ms took 1.34 x instead of 1.19 x.
 
 Tried on the way (``--seed 1``): linear interpolation between raw rows (each arrival a point
 bend, crossed at A / |e|, nearly at rest: brisk paper layout 600 / 1000 mm/s 1.28, random brisk
@@ -58,12 +71,13 @@ import math
 PLAN_MARGIN = 0.8
 #: ... and writes no row whose finite differences use more than this share of a v or a limit.
 CHECK_MARGIN = 0.95
-#: The largest time scale (raw samples per cycle): it bounds the raw steps and IK per cycle.
+#: The largest time scale (control points per cycle): with the points the stepper adds a cycle
+#: it bounds the IK per cycle.
 MAX_TIME_SCALE = 64.0
 #: The control points (raw rows through the IK) the stepper adds at most per cycle ...
 MAX_POINTS = int(2 * MAX_TIME_SCALE) + 4
 #: ... and the generator steps it runs for them at most per millisecond of sample time (the
-#: CPU budget: about 0.2 ms of each ms on the loaded development machine, where they are batched).
+#: CPU budget: batched, about 0.4 ms of each ms on the loaded development machine).
 RAW_STEPS_PER_MS = 256
 #: Where nothing binds (the settling tail) a control point is taken every few raw samples, up to this.
 MAX_STRIDE = 32
