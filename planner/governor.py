@@ -128,11 +128,12 @@ class Governor:
 
     # --- the raw path ahead -------------------------------------------------------------------
 
-    def append(self, row: tuple, poses: tuple) -> None:
-        """Add the next raw sample (joints A.jt1..B.jt4 deg, and both poses)."""
+    def append(self, row: tuple, poses: tuple, stride: int = 1) -> None:
+        """Add the next raw sample (joints A.jt1..B.jt4 deg, and both poses), ``stride`` raw
+        samples after the last one (the stepper runs ``self.stride`` where its budget allows)."""
         if not self.rows:  # the first doubled: the spline starts on it, at rest
             self._add(tuple(row), poses)
-        self._add(tuple(row), poses, self.stride)
+        self._add(tuple(row), poses, stride)
 
     def _add(self, row: tuple, poses: tuple, stride: int = 1) -> None:
         rows = self.rows

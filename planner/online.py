@@ -184,15 +184,16 @@ class OnlineStepper:
         for _ in range(MAX_POINTS):
             if budget <= 0 or not gov.wanted():
                 break
-            stride = min(gov.stride, budget)
-            if stride == 1:
+            k0 = gen.k
+            if gov.stride == 1 or budget == 1:
                 gen.step()
             else:  # the batch form: the same cycles bit for bit, a third of the cost
-                run_batch(gen, stride, math.inf, self._scratch)
+                run_batch(gen, min(gov.stride, budget), math.inf, self._scratch)
                 del self._scratch[:]
+            stride = gen.k - k0  # (the batch stops where the generator ends)
             budget -= stride
             pose_a, pose_b, joints = self._solve()
-            gov.append(joints, (pose_a, pose_b))
+            gov.append(joints, (pose_a, pose_b), stride)
             if gen.done:
                 gov.end()
         gov.advance(self.checker.last, self.checker.v, dt)
