@@ -95,6 +95,10 @@ _JERK_SHARE = (1.0, 2.0, 2.0)
 _TWO_STEP = 0.5
 #: Fewest raw samples a piece between two stops may have.
 _MIN_PIECE = 4
+#: The settling tail: the samples after which the path stays within this of its end (deg, every
+#: joint) are replaced by their chord, moved rest to rest (see _tail_start).
+_TAIL_DEG = 0.05
+_TAIL_SAMPLES = 3
 #: Limits given to the solver as a fraction of the caller's (see retime._LIMIT_MARGIN).
 _LIMIT_MARGIN = 0.98
 
@@ -168,13 +172,44 @@ def jerk_limited(path_deg, grid_s, velocity_deg_s, acceleration_deg_s2, jerk_deg
     if np.all(path == path[0]):
         return rt.single_row(path, grid)
 
-    stops = _stops(path, grid, pace, vel, acc, jerk)
+    stops, tail = _tail_cut(path, _stops(path, grid, pace, vel, acc, jerk))
     # each piece on its own clock from s = 0: the smoothing takes s = 0 before the start
     pieces = [(_line_piece if k == i + 1 else _timed_piece)(
                   path[i:k + 1], grid[i:k + 1] - grid[i], pace[i:k], vel, acc, jerk, dt)
               for i, k in zip(stops[:-1], stops[1:])]
-    pieces = [dataclasses.replace(p, path_s=p.path_s + grid[i]) for p, i in zip(pieces, stops)]
-    return _joined(pieces, len(stops) - 2)
+    starts = list(stops[:-1])
+    if tail < path.shape[0] - 1:  # the settling tail: its chord, rest to rest
+        ends = path[[tail, -1]]
+        # the chord is crossed in the time the tail's raw pieces take at their caps (a TCP's
+        # chord is no longer than its arc): the harmonic mean of the caps, by raw duration
+        h = np.diff(grid[tail:])
+        chord_pace = float(np.sum(h) / np.sum(h / pace[tail:]))
+        pieces.append(_line_piece(ends, grid[[tail, -1]] - grid[tail], [chord_pace], vel, acc, jerk, dt,
+                                  what="the settling tail's chord"))
+        starts.append(tail)
+    pieces = [dataclasses.replace(p, path_s=p.path_s + grid[i]) for p, i in zip(pieces, starts)]
+    return _joined(pieces, len(pieces) - 1)
+
+
+def _tail_cut(path, stops):
+    """The stops before the corrector's settling tail, and the raw index where the tail starts
+    (the last index if there is none): the samples from the first one after which the path
+    stays within ``_TAIL_DEG`` of its end (every joint), or from the first stop after it (a
+    corner the program rests at anyway); the tail is then the chord from there to the end, moved
+    rest to rest. The tail is left as path where it is shorter than ``_TAIL_SAMPLES`` samples or
+    the piece before it shorter than ``_MIN_PIECE`` (no stop there)."""
+    last = path.shape[0] - 1
+    off = np.max(np.abs(path - path[-1]), axis=1)
+    outside = np.flatnonzero(off > _TAIL_DEG)
+    start = int(outside[-1]) + 1 if outside.size else 0
+    later = stops[(stops >= start) & (stops < last)]
+    if later.size:
+        start = int(later[0])
+    before = stops[stops < start]
+    if last - start < _TAIL_SAMPLES or before.size == 0 or \
+            (start not in stops and start - before[-1] < _MIN_PIECE):
+        return stops, last
+    return np.append(before, start), start
 
 
 def _profile_of(path, grid, pace, vel, acc):
@@ -243,7 +278,7 @@ def _two_step_cuts(path, jerk, cuts) -> list[int]:
     return extra
 
 
-def _line_piece(path, grid, pace, vel, acc, jerk, dt) -> Retimed:
+def _line_piece(path, grid, pace, vel, acc, jerk, dt, what="one raw step") -> Retimed:
     """One raw step (2 samples), a straight line in joint space, rest to rest: the 1-DoF
     time-optimal jerk-limited profile of s along it (ruckig, state to state), stretched to a
     whole number of periods (a stretch c >= 1 divides speed, acceleration and jerk by c, c^2,
@@ -272,7 +307,7 @@ def _line_piece(path, grid, pace, vel, acc, jerk, dt) -> Retimed:
     s[-1] = h
     rows = path[0] + np.outer(s / h, path[1] - path[0])
     rows[0], rows[-1] = path[0], path[-1]
-    return Retimed(Status.OK, rows, s + grid[0], (m - 1) * dt, f"one raw step rest to rest ({total:.4f} s)")
+    return Retimed(Status.OK, rows, s + grid[0], (m - 1) * dt, f"{what} rest to rest ({total:.4f} s)")
 
 
 def _joined(pieces: list[Retimed], n_stops: int) -> Retimed:

@@ -117,8 +117,8 @@ STOP_LIMITS = np.full(8, 130.0), np.full(8, 400.0), np.full(8, 1000.0)
 def test_a_stop_before_a_fast_tail_costs_what_its_ramps_cost(last_step):
     # Any finite jerk crosses a corner of the joint path at rest, so the jerk-limited optimum is
     # the 1-DoF rest-to-rest optimum of each straight stretch (ruckig, by hand-built limits:
-    # joint 0's 20 deg at the pace cap's 20 deg/s, the two-step stop's one 1 ms step at 5 deg/s,
-    # joint 1's 0.01 deg, too short to reach any speed limit). Before the program rested at the
+    # joint 0's 20 deg at the pace cap's 20 deg/s, then the tail's chord: joint 1's 0.01 deg,
+    # too short to reach any speed limit). Before the program rested at the
     # stop, the smoothing window mixed the tail's pace into the corner: 1.78 x that optimum.
     vel, acc, jerk = STOP_LIMITS
     path, grid, pace = stop_then_tail(last_step)
@@ -127,9 +127,9 @@ def test_a_stop_before_a_fast_tail_costs_what_its_ramps_cost(last_step):
     # and the pace cap of each raw piece at the piece where each step starts
     piece = np.clip(np.searchsorted(grid, res.path_s[:-1], side="right") - 1, 0, pace.size - 1)
     assert np.all(np.diff(res.path_s) / 0.001 <= pace[piece] * (1 + 1e-6))
+    # the settling tail (everything within _TAIL_DEG of the end: the two-step stop's last step
+    # of 0.005 deg too) is one chord, set by joint 1's 0.01 deg: 1-DoF along it, joint 1's limits
     best = ruckig_rest_to_rest(20.0, 20.0, 400.0, 1000.0) + ruckig_rest_to_rest(0.01, 130.0, 400.0, 1000.0)
-    if last_step is not None:
-        best += ruckig_rest_to_rest(last_step * 0.001, last_step, 400.0, 1000.0)
     print(f"stop then tail (last step {last_step}): jerk_limited / ruckig = {res.duration_s / best:.4f}")
     assert 0.98 * best <= res.duration_s <= 1.04 * best
 
@@ -151,3 +151,33 @@ def test_the_untightened_profile_bounds_every_window_from_below():
             checked += 1
             assert res.duration_s >= low - 1e-12, (window, res.duration_s, low)
     assert checked >= 2
+
+
+def test_the_settling_tail_is_its_chord_rest_to_rest():
+    # A stretch of joint 0, then a settling tail that reverses 8 times within 0.03 deg of the
+    # goal (joints 0 and 1, the corrector's wiggle), over 2 raw s at a pace cap of 1e4: the
+    # program rests where the tail starts and crosses the tail on its chord, so it takes the
+    # stretch's rest-to-rest time and the chord's (ruckig, by hand: joint 1's 0.02 deg sets it),
+    # and every row of the tail stays within _TAIL_DEG of the goal.
+    from coordmotion.planner.repair import jerk as jm
+
+    vel, acc, jerk = STOP_LIMITS
+    dt = 0.001
+    grid = dt * np.arange(3001)
+    path = np.zeros((grid.size, 8))
+    path[:, 0] = 10.0 * np.minimum(grid, 1.0)
+    after = np.clip(grid - 1.0, 0.0, None) / 2.0                    # 0 .. 1 over the tail
+    path[:, 1] = 0.02 * after + 0.01 * np.sin(8.5 * np.pi * after) * (1 - after)
+    path[:, 0] += 0.01 * np.sin(8.5 * np.pi * after) * (1 - after)
+    pace = np.where(grid[:-1] < 1.0 - 1e-9, 1.0, 1e4)
+    res = jerk_limited(path, grid, vel, acc, jerk, dt, pace=pace)
+    assert res.status == "ok", res.message
+    v, a, j = fd(res.joints_deg, dt)
+    assert np.all(np.abs(v) <= vel * (1 + 1e-9)) and np.all(np.abs(a) <= acc * (1 + 1e-9))
+    assert np.all(np.abs(j) <= jerk * (1 + 1e-9))
+    assert np.array_equal(res.joints_deg[-1], path[-1]) and np.array_equal(res.joints_deg[0], path[0])
+    tail = res.path_s > 1.0 + 1e-9
+    assert np.max(np.abs(res.joints_deg[tail] - path[-1])) <= jm._TAIL_DEG
+    best = ruckig_rest_to_rest(10.0, 10.0, 400.0, 1000.0) + ruckig_rest_to_rest(0.02, 130.0, 400.0, 1000.0)
+    print(f"stretch then a wiggling tail: jerk_limited / ruckig = {res.duration_s / best:.4f}")
+    assert 0.98 * best <= res.duration_s <= 1.05 * best
