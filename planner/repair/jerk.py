@@ -99,6 +99,8 @@ _MIN_PIECE = 4
 #: joint) are replaced by their chord, moved rest to rest (see _tail_start).
 _TAIL_DEG = 0.05
 _TAIL_SAMPLES = 3
+#: A row may cross its stretch of path this much faster than at the caps (round-off).
+_PACE_SLACK = 1e-9
 #: Limits given to the solver as a fraction of the caller's (see retime._LIMIT_MARGIN).
 _LIMIT_MARGIN = 0.98
 
@@ -139,6 +141,23 @@ def _smoothed_program(pp, path, ss, x, dt, window):
     s = (_integral_at(t, ss, ts, cum, sd, u) - _integral_at(t - w, ss, ts, cum, sd, u)) / w
     rows, s = rt.sample_rows(pp, s, path)
     return rows, s, (m - 1) * dt, ts, w
+
+
+def _pace_clock(grid, pace):
+    """The pace cap as a clock: (raw grid (N,), the time (s) the path takes from its start to
+    each raw sample at the cap, ds / pace per raw piece)."""
+    return grid, np.concatenate([[0.0], np.cumsum(np.diff(grid) / pace)])
+
+
+def _fast_rows(s, dt, clock):
+    """Rows (indices) that move faster than the pace cap and by how much: a row's step from the
+    previous row's s takes more than dt at the caps of the raw pieces it crosses (that time
+    over dt: > 1 is too fast). Within dt, every TCP is within the
+    largest cap of the stretch (its arc over the step is at most the sum of cap x time)."""
+    grid, at_cap = clock
+    use = np.diff(np.interp(s, grid, at_cap)) / dt
+    bad = np.flatnonzero(use > 1.0 + _PACE_SLACK)
+    return bad + 1, use[bad]
 
 
 def _violating_rows(rows, dt, vel, acc, jerk):
@@ -341,7 +360,7 @@ def _timed_piece(path, grid, pace, vel, acc, jerk, dt) -> Retimed:
     halving = [window]
     while len(halving) < _WINDOW_TRIES and halving[-1] > MIN_WINDOW_SAMPLES * dt:
         halving.append(max(MIN_WINDOW_SAMPLES * dt, halving[-1] / 2))
-    search = _WindowSearch(pp, path, ss, bounds, vel, acc, jerk, dt)
+    search = _WindowSearch(pp, path, ss, bounds, vel, acc, jerk, dt, _pace_clock(grid, pace))
     stopped = search.run(halving)
     if stopped is not None:
         return stopped
@@ -388,8 +407,9 @@ class _WindowSearch:
     not below the best verified program is not verified at all. ``budget`` counts the TOPP-RA
     runs left for the piece (the bounds included)."""
 
-    def __init__(self, pp, path, ss, bounds, vel, acc, jerk, dt):
+    def __init__(self, pp, path, ss, bounds, vel, acc, jerk, dt, clock=None):
         self.args = (pp, path, ss, bounds, vel, acc, jerk, dt)
+        self.clock = clock
         self.best: Retimed | None = None
         self.best_window = math.nan
         self.failure: Retimed | None = None
@@ -408,7 +428,8 @@ class _WindowSearch:
             bound = self.best.duration_s if self.best is not None else math.inf
             if low >= bound or self.budget[0] <= 0:
                 break
-            result = _timed_with_window(pp, path, ss, bounds, vel, acc, jerk, dt, w, self.budget, bound)
+            result = _timed_with_window(pp, path, ss, bounds, vel, acc, jerk, dt, w, self.budget, bound,
+                                        self.clock)
             if result.status == "ok":
                 self.best, self.best_window = result, w
             elif result.status == "infeasible":
@@ -441,11 +462,15 @@ def _profile_time(ss, bounds, vel, acc, jerk, window) -> float:
 
 
 def _timed_with_window(pp, path, ss, bounds, vel, acc, jerk, dt, window, budget,
-                       bound=math.inf) -> Retimed:
+                       bound=math.inf, clock=None) -> Retimed:
     """One jerk-limited profile for a given smoothing window (s), tightened where it fails;
     ``budget`` ([n]) counts the TOPP-RA runs left for the whole search; given up ("failed") as
-    soon as its profile cannot be shorter than ``bound`` (s)."""
+    soon as its profile cannot be shorter than ``bound`` (s). ``clock`` (:func:`_pace_clock`),
+    when given, adds the pace cap to the rows' check: the smoothing mixes the speed of a whole
+    window, so a row where the cap falls may move faster than the cap there; its intervals' pace
+    is then lowered like the limits."""
     local = np.ones(ss.shape[0] - 1)
+    local_pace = np.ones(ss.shape[0] - 1)
     problem = ""
     for attempt in range(_TRIES):
         if budget[0] <= 0:
@@ -453,8 +478,9 @@ def _timed_with_window(pp, path, ss, bounds, vel, acc, jerk, dt, window, budget,
                                         f"TOPP-RA runs ({problem or 'none tried'})")
         budget[0] -= 1
         f = local * _LIMIT_MARGIN
-        xcap, u_cap = _caps(bounds, vel, jerk, f, window)
-        status, x, msg = topp(ss, bounds, acc, xcap, scale=f, ubound=u_cap, rest_rows=True)
+        capped = dict(bounds, pace=bounds["pace"] * local_pace)
+        xcap, u_cap = _caps(capped, vel, jerk, f, window)
+        status, x, msg = topp(ss, capped, acc, xcap, scale=f, ubound=u_cap, rest_rows=True)
         if status != "ok":
             return rt.failed(status, msg)
         ts = rt.const_accel_times(ss, x)
@@ -466,12 +492,17 @@ def _timed_with_window(pp, path, ss, bounds, vel, acc, jerk, dt, window, budget,
                                         f"more than {MAX_SAMPLES:.0e} samples at {dt:g} s")
         rows, s, duration, ts, w = _smoothed_program(pp, path, ss, x, dt, window)
         bad, over = _violating_rows(rows, dt, vel, acc, jerk)
-        if bad.size == 0:
+        fast, pace_over = (np.zeros(0, dtype=int), np.zeros(0)) if clock is None else _fast_rows(s, dt, clock)
+        if bad.size == 0 and fast.size == 0:
             note = "" if attempt == 0 else f" after {attempt} local tightening(s)"
             return Retimed(Status.OK, rows, s, duration,
                            f"{msg}; window {w:.4f} s; {len(ss)} grid points{note}")
-        problem = rt.first_violation(rows, dt, vel, acc, jerk)
-        local = local * _tightening(ss, x, ts, w, dt, bad, over)
+        problem = rt.first_violation(rows, dt, vel, acc, jerk) or \
+            f"the pace cap, {pace_over.max():.4g} x at row {fast[np.argmax(pace_over)]}"
+        if bad.size:
+            local = local * _tightening(ss, x, ts, w, dt, bad, over)
+        if fast.size:
+            local_pace = local_pace * _tightening(ss, x, ts, w, dt, fast, pace_over)
     return rt.failed(Status.FAILED, f"sampled program still breaks a limit after {_TRIES} "
                                 f"tightenings: {problem}")
 
