@@ -181,3 +181,22 @@ def test_the_settling_tail_is_its_chord_rest_to_rest():
     best = ruckig_rest_to_rest(10.0, 10.0, 400.0, 1000.0) + ruckig_rest_to_rest(0.02, 130.0, 400.0, 1000.0)
     print(f"stretch then a wiggling tail: jerk_limited / ruckig = {res.duration_s / best:.4f}")
     assert 0.98 * best <= res.duration_s <= 1.05 * best
+
+
+def test_no_row_outruns_a_falling_pace_cap():
+    # A straight stretch whose pace cap falls from 4 to 1 raw s per s halfway (a raw run that
+    # slows while its TCP is held to the programmed speed): the time-window smoothing mixes the
+    # speed of a whole window, so the rows just after the fall once crossed their stretch faster
+    # than its cap. Each row's step must take at least one period at the caps of the raw pieces
+    # it crosses (by hand: raw s below 1 cost 1/4 s per raw s, above 1 a whole one).
+    vel, acc, jerk = STOP_LIMITS
+    dt = 0.001
+    grid = 0.01 * np.arange(201)
+    path = np.zeros((grid.size, 8))
+    path[:, 0] = 5.0 * grid
+    pace = np.where(grid[:-1] < 1.0 - 1e-9, 4.0, 1.0)
+    res = jerk_limited(path, grid, vel, acc, jerk, dt, pace=pace)
+    assert_program(res, path, grid, vel, acc, dt, pace=4.0, jerk=jerk, overshoot=SPLINE_OVERSHOOT)
+    s = res.path_s
+    at_caps = np.where(s <= 1.0, s / 4.0, 0.25 + (s - 1.0))
+    assert np.all(np.diff(at_caps) <= dt * (1 + 1e-6)), np.max(np.diff(at_caps)) / dt
