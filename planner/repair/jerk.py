@@ -11,6 +11,16 @@ a jerk-limited profile in these steps, on a C2 interpolant (the TOPP-RA solver i
    corner essentially at rest. The cut goes on the sharpest raw sample; where the stop takes two
    raw steps (a real stop of every moving joint), the step between the two corners is its own
    straight piece, moved rest to rest by ruckig (1 DoF, state to state) (:func:`_line_piece`).
+   The settling tail: from the first raw sample after which the path stays within
+   ``_TAIL_DEG`` (0.05 deg, every joint) of its end, or from the first stop after it, the path
+   is replaced by its chord to the end, moved rest to rest the same way (:func:`_tail_cut`).
+   The corrector's settling wiggle there (up to 8 reversals in under 0.07 deg) was followed
+   sample by sample on the spline's third derivative, 0.07-0.46 s where the chord needs
+   0.04-0.22 s; every row of the chord is within 2 x ``_TAIL_DEG`` of the samples it replaces
+   (both ends within ``_TAIL_DEG`` of the goal), and the object's length along it changes
+   only to second order in that motion (7e-5 mm on cells/jerk_limited.toml; the final
+   verification of planner.repair judges it). Its pace: the time the tail's raw pieces take at
+   their caps (no TCP's chord is longer than its arc), i.e. the caps' harmonic mean.
 1. Path: per piece, a C2 cubic spline through every raw sample (not PCHIP as in ``retime``:
    PCHIP's second derivative jumps at every sample, and a jump in P'' is a jump in joint
    acceleration, i.e. unbounded jerk at any period). The spline rings a little at corners; the
@@ -32,7 +42,10 @@ a jerk-limited profile in these steps, on a C2 interpolant (the TOPP-RA solver i
    then 2^(+-1/2), 2^(+-1/4) around the best, by branch and bound (:class:`_WindowSearch`: the
    untightened T + W bounds a window's program from below, so few windows are verified).
 4. Verify and tighten: the sampled program is checked by finite differences (velocity,
-   acceleration, jerk, at rest before and after). Where it fails, the limits given to TOPP-RA
+   acceleration, jerk, at rest before and after) and against the pace cap (each row's step
+   takes at least one period at the caps of the raw pieces it crosses, :func:`_fast_rows`: the
+   smoothing mixes the speed of a whole window, and where the cap falls along the path rows
+   ran up to 1.35 x the cap there). Where it fails, the limits (or the pace) given to TOPP-RA
    are scaled on the grid intervals that the failing samples' windows cover, by what the worst
    sample there needs (0.97 / overshoot, 0.5 .. 0.95), and the profile is recomputed, at most
    ``_TRIES`` times. The final check of planner.repair on the written program stays the judge.
@@ -40,11 +53,18 @@ a jerk-limited profile in these steps, on a C2 interpolant (the TOPP-RA solver i
 Pace cap: the contract v1.1 cap per raw piece (``pace``, see planner.repair.pace), as in ``retime``.
 
 What it costs on the brisk Table 2 cells, why it was slow before the cuts at the kinks, what
-remains, and what was tried and not kept: docs/jerk-timing.md. Its constants were tuned on
-those cells; on seeded random brisk jerk cells it measures 1.19 (median) .. 1.36 of the
-jerk-free optimum, and the settling tail after the last stop, timed sample by sample on the
-spline's third derivative, is where most of the excess is (docs/jerk-timing.md, "How the
-settling tail and the arrival corners are treated").
+remains, and what was tried and not kept: docs/jerk-timing.md. On the evaluation corpus' jerk
+families (benchmarks/corpus.py; seed 3 tuned, seeds 7 and 20261218 reported there) the program
+is measured against the rigorous lower bound (the jerk-free optimum of its own path, each
+joint's 1-D rest-to-rest time): the long, pace-bound cells within 1.01-1.10 of it, the short
+brisk ones (2-5 s) 1.15-1.40. The goal against a jerk-limited near-optimum of its own path
+(p90 <= 1.10, max <= 1.20) is not shown: the evaluation's casadi/ipopt reference does not give
+a usable figure on those short cells (solved, it is still 1.7-3.8 x the program after its
+verification's slow-down), and the lower bound ignores the ramps any jerk limit adds.
+What is left of the excess on the short cells is the single smoothing window per piece (the
+start ramp wants a window of sqrt(v |P'| / J), a corner a shorter one) and the bound of the
+3 P'' sdot sddot term at the speed cap rather than at the profile's own speed (bounding it at
+the profile's speed, iterated: 1-2 % shorter for twice the CPU, not kept).
 """
 
 from __future__ import annotations
@@ -99,8 +119,10 @@ _MIN_PIECE = 4
 #: joint) are replaced by their chord, moved rest to rest (see _tail_start).
 _TAIL_DEG = 0.05
 _TAIL_SAMPLES = 3
-#: A row may cross its stretch of path this much faster than at the caps (round-off).
-_PACE_SLACK = 1e-9
+#: A row may cross its stretch of path this much faster than at the caps: a tenth of the
+#: evaluation's 1.002 (at 1e-9 the cells/jerk_limited.toml program, 1.0002 at worst, was
+#: tightened from 24.317 to 24.515 s).
+_PACE_SLACK = 1e-3
 #: Limits given to the solver as a fraction of the caller's (see retime._LIMIT_MARGIN).
 _LIMIT_MARGIN = 0.98
 

@@ -199,4 +199,4 @@ def test_no_row_outruns_a_falling_pace_cap():
     assert_program(res, path, grid, vel, acc, dt, pace=4.0, jerk=jerk, overshoot=SPLINE_OVERSHOOT)
     s = res.path_s
     at_caps = np.where(s <= 1.0, s / 4.0, 0.25 + (s - 1.0))
-    assert np.all(np.diff(at_caps) <= dt * (1 + 1e-6)), np.max(np.diff(at_caps)) / dt
+    assert np.all(np.diff(at_caps) <= dt * 1.001), np.max(np.diff(at_caps)) / dt  # jerk._PACE_SLACK
