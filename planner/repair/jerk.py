@@ -53,18 +53,19 @@ a jerk-limited profile in these steps, on a C2 interpolant (the TOPP-RA solver i
 Pace cap: the contract v1.1 cap per raw piece (``pace``, see planner.repair.pace), as in ``retime``.
 
 What it costs on the brisk Table 2 cells, why it was slow before the cuts at the kinks, what
-remains, and what was tried and not kept: docs/jerk-timing.md. On the evaluation corpus' jerk
-families (benchmarks/corpus.py; seed 3 tuned, seeds 7 and 20261218 reported there) the program
-is measured against the rigorous lower bound (the jerk-free optimum of its own path, each
-joint's 1-D rest-to-rest time): the long, pace-bound cells within 1.01-1.10 of it, the short
-brisk ones (2-5 s) 1.15-1.40. The goal against a jerk-limited near-optimum of its own path
-(p90 <= 1.10, max <= 1.20) is not shown: the evaluation's casadi/ipopt reference does not give
-a usable figure on those short cells (solved, it is still 1.7-3.8 x the program after its
-verification's slow-down), and the lower bound ignores the ramps any jerk limit adds.
-What is left of the excess on the short cells is the single smoothing window per piece (the
-start ramp wants a window of sqrt(v |P'| / J), a corner a shorter one) and the bound of the
-3 P'' sdot sddot term at the speed cap rather than at the profile's own speed (bounding it at
-the profile's speed, iterated: 1-2 % shorter for twice the CPU, not kept).
+remains, and what was tried and not kept: docs/jerk-timing.md. On the evaluation corpus' six
+jerk families (benchmarks/corpus.py), program / the rigorous lower bound (the jerk-free optimum
+of the path, each joint's 1-D rest-to-rest time) p50 / p90 / max: seed 3 (tuned) 1.054 / 1.207
+/ 1.401 (1.076 / 1.254 / 1.596 before the tail's chord and the rows' pace check), seed 7 1.067
+/ 1.149 / 1.334 (1.076 / 1.201 / 1.321), seed 20261218 1.055 / 1.182 / 1.869 (1.053 / 1.181 /
+2.081). The long, pace-bound cells are within 1.01-1.10; the excess is on short brisk cells
+(0.5-5 s), where the bound has no ramp but one joint's. The goal against a jerk-limited
+near-optimum of the program's own path (p90 <= 1.10, max <= 1.20) is not shown: the
+evaluation's casadi/ipopt reference gives no usable figure on those cells (on the one tried, 1.7-3.8 x the
+program after its verification's slow-down). Left: one smoothing window per piece (a start
+ramp wants sqrt(v |P'| / J), a corner far less) and the 3 P'' sdot sddot term bounded at the
+speed cap (bounded at the profile's own speed, iterated: 1-2 % shorter for twice the CPU, not
+kept).
 """
 
 from __future__ import annotations
