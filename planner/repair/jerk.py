@@ -11,6 +11,16 @@ a jerk-limited profile in these steps, on a C2 interpolant (the TOPP-RA solver i
    corner essentially at rest. The cut goes on the sharpest raw sample; where the stop takes two
    raw steps (a real stop of every moving joint), the step between the two corners is its own
    straight piece, moved rest to rest by ruckig (1 DoF, state to state) (:func:`_line_piece`).
+   The settling tail: from the first raw sample after which the path stays within
+   ``_TAIL_DEG`` (0.05 deg, every joint) of its end, or from the first stop after it, the path
+   is replaced by its chord to the end, moved rest to rest the same way (:func:`_tail_cut`).
+   The corrector's settling wiggle there (up to 8 reversals in under 0.07 deg) was followed
+   sample by sample on the spline's third derivative, 0.07-0.46 s where the chord needs
+   0.04-0.22 s; every row of the chord is within 2 x ``_TAIL_DEG`` of the samples it replaces
+   (both ends within ``_TAIL_DEG`` of the goal), and the object's length along it changes
+   only to second order in that motion (7e-5 mm on cells/jerk_limited.toml; the final
+   verification of planner.repair judges it). Its pace: the time the tail's raw pieces take at
+   their caps (no TCP's chord is longer than its arc), i.e. the caps' harmonic mean.
 1. Path: per piece, a C2 cubic spline through every raw sample (not PCHIP as in ``retime``:
    PCHIP's second derivative jumps at every sample, and a jump in P'' is a jump in joint
    acceleration, i.e. unbounded jerk at any period). The spline rings a little at corners; the
@@ -32,7 +42,10 @@ a jerk-limited profile in these steps, on a C2 interpolant (the TOPP-RA solver i
    then 2^(+-1/2), 2^(+-1/4) around the best, by branch and bound (:class:`_WindowSearch`: the
    untightened T + W bounds a window's program from below, so few windows are verified).
 4. Verify and tighten: the sampled program is checked by finite differences (velocity,
-   acceleration, jerk, at rest before and after). Where it fails, the limits given to TOPP-RA
+   acceleration, jerk, at rest before and after) and against the pace cap (each row's step
+   takes at least one period at the caps of the raw pieces it crosses, :func:`_fast_rows`: the
+   smoothing mixes the speed of a whole window, and where the cap falls along the path rows
+   ran up to 1.35 x the cap there). Where it fails, the limits (or the pace) given to TOPP-RA
    are scaled on the grid intervals that the failing samples' windows cover, by what the worst
    sample there needs (0.97 / overshoot, 0.5 .. 0.95), and the profile is recomputed, at most
    ``_TRIES`` times. The final check of planner.repair on the written program stays the judge.
@@ -40,11 +53,19 @@ a jerk-limited profile in these steps, on a C2 interpolant (the TOPP-RA solver i
 Pace cap: the contract v1.1 cap per raw piece (``pace``, see planner.repair.pace), as in ``retime``.
 
 What it costs on the brisk Table 2 cells, why it was slow before the cuts at the kinks, what
-remains, and what was tried and not kept: docs/jerk-timing.md. Its constants were tuned on
-those cells; on seeded random brisk jerk cells it measures 1.19 (median) .. 1.36 of the
-jerk-free optimum, and the settling tail after the last stop, timed sample by sample on the
-spline's third derivative, is where most of the excess is (docs/jerk-timing.md, "How the
-settling tail and the arrival corners are treated").
+remains, and what was tried and not kept: docs/jerk-timing.md. On the evaluation corpus' six
+jerk families (benchmarks/corpus.py), program / the rigorous lower bound (the jerk-free optimum
+of the path, each joint's 1-D rest-to-rest time) p50 / p90 / max: seed 3 (tuned) 1.054 / 1.207
+/ 1.401 (1.076 / 1.254 / 1.596 before the tail's chord and the rows' pace check), seed 7 1.067
+/ 1.149 / 1.334 (1.076 / 1.201 / 1.321), seed 20261218 1.055 / 1.182 / 1.869 (1.053 / 1.181 /
+2.081). The long, pace-bound cells are within 1.01-1.10; the excess is on short brisk cells
+(0.5-5 s), where the bound has no ramp but one joint's. The goal against a jerk-limited
+near-optimum of the program's own path (p90 <= 1.10, max <= 1.20) is not shown: the
+evaluation's casadi/ipopt reference gives no usable figure on those cells (on the one tried, 1.7-3.8 x the
+program after its verification's slow-down). Left: one smoothing window per piece (a start
+ramp wants sqrt(v |P'| / J), a corner far less) and the 3 P'' sdot sddot term bounded at the
+speed cap (bounded at the profile's own speed, iterated: 1-2 % shorter for twice the CPU, not
+kept).
 """
 
 from __future__ import annotations
@@ -95,6 +116,14 @@ _JERK_SHARE = (1.0, 2.0, 2.0)
 _TWO_STEP = 0.5
 #: Fewest raw samples a piece between two stops may have.
 _MIN_PIECE = 4
+#: The settling tail: the samples after which the path stays within this of its end (deg, every
+#: joint) are replaced by their chord, moved rest to rest (see _tail_start).
+_TAIL_DEG = 0.05
+_TAIL_SAMPLES = 3
+#: A row may cross its stretch of path this much faster than at the caps: a tenth of the
+#: evaluation's 1.002 (at 1e-9 the cells/jerk_limited.toml program, 1.0002 at worst, was
+#: tightened from 24.317 to 24.515 s).
+_PACE_SLACK = 1e-3
 #: Limits given to the solver as a fraction of the caller's (see retime._LIMIT_MARGIN).
 _LIMIT_MARGIN = 0.98
 
@@ -137,6 +166,23 @@ def _smoothed_program(pp, path, ss, x, dt, window):
     return rows, s, (m - 1) * dt, ts, w
 
 
+def _pace_clock(grid, pace):
+    """The pace cap as a clock: (raw grid (N,), the time (s) the path takes from its start to
+    each raw sample at the cap, ds / pace per raw piece)."""
+    return grid, np.concatenate([[0.0], np.cumsum(np.diff(grid) / pace)])
+
+
+def _fast_rows(s, dt, clock):
+    """Rows (indices) that move faster than the pace cap and by how much: a row's step from the
+    previous row's s takes more than dt at the caps of the raw pieces it crosses (that time
+    over dt: > 1 is too fast). Within dt, every TCP is within the
+    largest cap of the stretch (its arc over the step is at most the sum of cap x time)."""
+    grid, at_cap = clock
+    use = np.diff(np.interp(s, grid, at_cap)) / dt
+    bad = np.flatnonzero(use > 1.0 + _PACE_SLACK)
+    return bad + 1, use[bad]
+
+
 def _violating_rows(rows, dt, vel, acc, jerk):
     """Rows (indices, time k dt) at which a finite-difference limit is broken (the checker's
     differences; the rest after the last row is filed under the last row), and by how much:
@@ -168,13 +214,44 @@ def jerk_limited(path_deg, grid_s, velocity_deg_s, acceleration_deg_s2, jerk_deg
     if np.all(path == path[0]):
         return rt.single_row(path, grid)
 
-    stops = _stops(path, grid, pace, vel, acc, jerk)
+    stops, tail = _tail_cut(path, _stops(path, grid, pace, vel, acc, jerk))
     # each piece on its own clock from s = 0: the smoothing takes s = 0 before the start
     pieces = [(_line_piece if k == i + 1 else _timed_piece)(
                   path[i:k + 1], grid[i:k + 1] - grid[i], pace[i:k], vel, acc, jerk, dt)
               for i, k in zip(stops[:-1], stops[1:])]
-    pieces = [dataclasses.replace(p, path_s=p.path_s + grid[i]) for p, i in zip(pieces, stops)]
-    return _joined(pieces, len(stops) - 2)
+    starts = list(stops[:-1])
+    if tail < path.shape[0] - 1:  # the settling tail: its chord, rest to rest
+        ends = path[[tail, -1]]
+        # the chord is crossed in the time the tail's raw pieces take at their caps (a TCP's
+        # chord is no longer than its arc): the harmonic mean of the caps, by raw duration
+        h = np.diff(grid[tail:])
+        chord_pace = float(np.sum(h) / np.sum(h / pace[tail:]))
+        pieces.append(_line_piece(ends, grid[[tail, -1]] - grid[tail], [chord_pace], vel, acc, jerk, dt,
+                                  what="the settling tail's chord"))
+        starts.append(tail)
+    pieces = [dataclasses.replace(p, path_s=p.path_s + grid[i]) for p, i in zip(pieces, starts)]
+    return _joined(pieces, len(pieces) - 1)
+
+
+def _tail_cut(path, stops):
+    """The stops before the corrector's settling tail, and the raw index where the tail starts
+    (the last index if there is none): the samples from the first one after which the path
+    stays within ``_TAIL_DEG`` of its end (every joint), or from the first stop after it (a
+    corner the program rests at anyway); the tail is then the chord from there to the end, moved
+    rest to rest. The tail is left as path where it is shorter than ``_TAIL_SAMPLES`` samples or
+    the piece before it shorter than ``_MIN_PIECE`` (no stop there)."""
+    last = path.shape[0] - 1
+    off = np.max(np.abs(path - path[-1]), axis=1)
+    outside = np.flatnonzero(off > _TAIL_DEG)
+    start = int(outside[-1]) + 1 if outside.size else 0
+    later = stops[(stops >= start) & (stops < last)]
+    if later.size:
+        start = int(later[0])
+    before = stops[stops < start]
+    if last - start < _TAIL_SAMPLES or before.size == 0 or \
+            (start not in stops and start - before[-1] < _MIN_PIECE):
+        return stops, last
+    return np.append(before, start), start
 
 
 def _profile_of(path, grid, pace, vel, acc):
@@ -243,7 +320,7 @@ def _two_step_cuts(path, jerk, cuts) -> list[int]:
     return extra
 
 
-def _line_piece(path, grid, pace, vel, acc, jerk, dt) -> Retimed:
+def _line_piece(path, grid, pace, vel, acc, jerk, dt, what="one raw step") -> Retimed:
     """One raw step (2 samples), a straight line in joint space, rest to rest: the 1-DoF
     time-optimal jerk-limited profile of s along it (ruckig, state to state), stretched to a
     whole number of periods (a stretch c >= 1 divides speed, acceleration and jerk by c, c^2,
@@ -272,7 +349,7 @@ def _line_piece(path, grid, pace, vel, acc, jerk, dt) -> Retimed:
     s[-1] = h
     rows = path[0] + np.outer(s / h, path[1] - path[0])
     rows[0], rows[-1] = path[0], path[-1]
-    return Retimed(Status.OK, rows, s + grid[0], (m - 1) * dt, f"one raw step rest to rest ({total:.4f} s)")
+    return Retimed(Status.OK, rows, s + grid[0], (m - 1) * dt, f"{what} rest to rest ({total:.4f} s)")
 
 
 def _joined(pieces: list[Retimed], n_stops: int) -> Retimed:
@@ -306,7 +383,7 @@ def _timed_piece(path, grid, pace, vel, acc, jerk, dt) -> Retimed:
     halving = [window]
     while len(halving) < _WINDOW_TRIES and halving[-1] > MIN_WINDOW_SAMPLES * dt:
         halving.append(max(MIN_WINDOW_SAMPLES * dt, halving[-1] / 2))
-    search = _WindowSearch(pp, path, ss, bounds, vel, acc, jerk, dt)
+    search = _WindowSearch(pp, path, ss, bounds, vel, acc, jerk, dt, _pace_clock(grid, pace))
     stopped = search.run(halving)
     if stopped is not None:
         return stopped
@@ -360,8 +437,9 @@ class _WindowSearch:
     not below the best verified program is not verified at all. ``budget`` counts the TOPP-RA
     runs left for the piece (the bounds included)."""
 
-    def __init__(self, pp, path, ss, bounds, vel, acc, jerk, dt):
+    def __init__(self, pp, path, ss, bounds, vel, acc, jerk, dt, clock=None):
         self.args = (pp, path, ss, bounds, vel, acc, jerk, dt)
+        self.clock = clock
         self.best: Retimed | None = None
         self.best_window = math.nan
         self.failure: Retimed | None = None
@@ -380,7 +458,8 @@ class _WindowSearch:
             bound = self.best.duration_s if self.best is not None else math.inf
             if low >= bound or self.budget.left <= 0:
                 break
-            result = _timed_with_window(pp, path, ss, bounds, vel, acc, jerk, dt, w, self.budget, bound)
+            result = _timed_with_window(pp, path, ss, bounds, vel, acc, jerk, dt, w, self.budget, bound,
+                                        self.clock)
             if result.status == Status.OK:
                 self.best, self.best_window = result, w
             elif result.status == Status.INFEASIBLE:
@@ -413,11 +492,15 @@ def _profile_time(ss, bounds, vel, acc, jerk, window) -> float:
 
 
 def _timed_with_window(pp, path, ss, bounds, vel, acc, jerk, dt, window, budget,
-                       bound=math.inf) -> Retimed:
+                       bound=math.inf, clock=None) -> Retimed:
     """One jerk-limited profile for a given smoothing window (s), tightened where it fails;
     ``budget`` (a :class:`_ToppBudget`) counts the TOPP-RA runs left for the whole search; given up ("failed") as
-    soon as its profile cannot be shorter than ``bound`` (s)."""
+    soon as its profile cannot be shorter than ``bound`` (s). ``clock`` (:func:`_pace_clock`),
+    when given, adds the pace cap to the rows' check: the smoothing mixes the speed of a whole
+    window, so a row where the cap falls may move faster than the cap there; its intervals' pace
+    is then lowered like the limits."""
     local = np.ones(ss.shape[0] - 1)
+    local_pace = np.ones(ss.shape[0] - 1)
     problem = ""
     for attempt in range(_TRIES):
         if budget.left <= 0:
@@ -425,8 +508,9 @@ def _timed_with_window(pp, path, ss, bounds, vel, acc, jerk, dt, window, budget,
                                         f"TOPP-RA runs ({problem or 'none tried'})")
         budget.left -= 1
         f = local * _LIMIT_MARGIN
-        xcap, u_cap = _caps(bounds, vel, jerk, f, window)
-        status, x, msg = topp(ss, bounds, acc, xcap, scale=f, ubound=u_cap, rest_rows=True)
+        capped = dict(bounds, pace=bounds["pace"] * local_pace)
+        xcap, u_cap = _caps(capped, vel, jerk, f, window)
+        status, x, msg = topp(ss, capped, acc, xcap, scale=f, ubound=u_cap, rest_rows=True)
         if status != Status.OK:
             return rt.failed(status, msg)
         ts = rt.const_accel_times(ss, x)
@@ -438,12 +522,17 @@ def _timed_with_window(pp, path, ss, bounds, vel, acc, jerk, dt, window, budget,
                                         f"more than {MAX_SAMPLES:.0e} samples at {dt:g} s")
         rows, s, duration, ts, w = _smoothed_program(pp, path, ss, x, dt, window)
         bad, over = _violating_rows(rows, dt, vel, acc, jerk)
-        if bad.size == 0:
+        fast, pace_over = (np.zeros(0, dtype=int), np.zeros(0)) if clock is None else _fast_rows(s, dt, clock)
+        if bad.size == 0 and fast.size == 0:
             note = "" if attempt == 0 else f" after {attempt} local tightening(s)"
             return Retimed(Status.OK, rows, s, duration,
                            f"{msg}; window {w:.4f} s; {len(ss)} grid points{note}")
-        problem = rt.first_violation(rows, dt, vel, acc, jerk)
-        local = local * _tightening(ss, x, ts, w, dt, bad, over)
+        problem = rt.first_violation(rows, dt, vel, acc, jerk) or \
+            f"the pace cap, {pace_over.max():.4g} x at row {fast[np.argmax(pace_over)]}"
+        if bad.size:
+            local = local * _tightening(ss, x, ts, w, dt, bad, over)
+        if fast.size:
+            local_pace = local_pace * _tightening(ss, x, ts, w, dt, fast, pace_over)
     return rt.failed(Status.FAILED, f"sampled program still breaks a limit after {_TRIES} "
                                 f"tightenings: {problem}")
 
