@@ -97,7 +97,7 @@ def test_a_cell_that_fits_still_runs_under_the_limit(tmp_path):
 
 
 _PEAK_CHILD = r"""
-import json, resource, sys
+import json, sys
 from coordmotion.planner.cell import load_cell, estimate_work
 from coordmotion.planner.pipeline import plan
 
@@ -112,7 +112,9 @@ p = plan(cell)
 print(json.dumps({"rows": int(p.raw.trajectory.joints.shape[0]), "go": p.go,
                   "estimate": estimate_work(cell).memory_bytes,
                   "address_space_growth": vm("VmPeak") - size_at_validation,
-                  "resident_growth": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 - rss_at_validation}))
+                  # VmHWM, not ru_maxrss: Linux keeps ru_maxrss across exec, so a child of a large
+                  # pytest worker would start at the worker's peak (591 MB measured once in the suite)
+                  "resident_growth": vm("VmHWM") - rss_at_validation}))
 """
 
 
