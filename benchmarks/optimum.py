@@ -26,7 +26,7 @@ import math
 import numpy as np
 from scipy.spatial import cKDTree
 
-from tests.first_principles import base_to_task, fk_spec, phase_plane_optimum
+from tests.first_principles import base_to_task, fk_spec, phase_plane_optimum, rigid_raw_path
 
 #: A program row farther than this from every raw sample (both TCPs, 6-D, mm) is off the raw
 #: path; the raw run's largest change of the TCP-TCP distance is added (the rigid-length repair
@@ -63,7 +63,8 @@ def _placement(pa: np.ndarray, pb: np.ndarray, l0: float) -> np.ndarray:
 def path_caps(cell: dict, raw: np.ndarray, program: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Each robot's pace cap (mm/s) at every program row (N, 2), and whether the row lies on the
     raw path (N,) bool. ``raw`` and ``program`` are CSV rows (t, 8 joints, ...)."""
-    ra, rb = tcp_in_za(cell, raw[:, 1:9])
+    # the raw speed "there" is the raw run's after the rigid-length repair (docs/cell-format.md 1.1.2)
+    ra, rb = rigid_raw_path(*tcp_in_za(cell, raw[:, 1:9]), cell.get("distance_tolerance", 2.0))
     pa, pb = tcp_in_za(cell, program[:, 1:9])
     l0 = float(np.linalg.norm(rb[0] - ra[0]))
     tree = cKDTree(_placement(ra, rb, l0))

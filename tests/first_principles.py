@@ -211,3 +211,16 @@ def pace_use_of_program(cell_path, raw_csv, program_csv) -> float:
         speed = np.r_[0.0, np.linalg.norm(np.diff(prog[:, cols], axis=0), axis=1) / dt]
         worst = max(worst, float((speed / cap).max()))
     return worst
+
+
+def rigid_raw_path(a: np.ndarray, b: np.ndarray, tolerance_mm: float) -> tuple[np.ndarray, np.ndarray]:
+    """The raw TCP paths (N, 3) as the contract's pace cap reads them: with the rigid-length
+    repair where the raw TCP-TCP distance drifts beyond ``tolerance_mm`` (both TCPs moved half the
+    drift each along their line, onto the start distance), else as they are."""
+    l0 = float(np.linalg.norm(b[0] - a[0]))
+    length = np.linalg.norm(b - a, axis=1)
+    if np.abs(length - l0).max() <= tolerance_mm:
+        return a, b
+    u = (b - a) / length[:, None]
+    half = 0.5 * (length - l0)[:, None]
+    return a + half * u, b - half * u

@@ -27,7 +27,7 @@ import numpy as np
 import pytest
 
 from coordmotion import cli
-from tests.first_principles import base_to_task, fk_spec, read_csv, recheck
+from tests.first_principles import base_to_task, fk_spec, read_csv, recheck, rigid_raw_path
 from tests.helpers import BUNDLED_CELLS, random_cell_text, tiny_cell_text, without_extra_files
 
 #: The slack of the cap on every row (1): the planner's own timing meets the cap; 0.2 % is for
@@ -90,15 +90,9 @@ def row_speeds(p: np.ndarray, dt: float) -> np.ndarray:
 
 def raw_path(cell: dict, raw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The raw TCP path in ZA, with the rigid-length repair of the contract where the raw
-    distance drifts beyond the tolerance: both TCPs moved half the drift each along their line."""
+    distance drifts beyond the tolerance (tests/first_principles.rigid_raw_path)."""
     a, b = tcp_in_za(cell, raw[:, 1:9])
-    l0 = float(np.linalg.norm(b[0] - a[0]))
-    length = np.linalg.norm(b - a, axis=1)
-    if np.abs(length - l0).max() > cell.get("distance_tolerance", 2.0):
-        u = (b - a) / length[:, None]
-        half = 0.5 * (length - l0)[:, None]
-        a, b = a + half * u, b - half * u
-    return a, b
+    return rigid_raw_path(a, b, cell.get("distance_tolerance", 2.0))
 
 
 def pace_use_by_rows(cell_path, folder) -> float:
