@@ -36,7 +36,10 @@ def _run(*args, **kw) -> subprocess.CompletedProcess:
 
 
 def _pip(venv: Path, *args) -> subprocess.CompletedProcess:
-    return _run(venv / "bin" / "python", "-m", "pip", "--disable-pip-version-check", "-q", *args)
+    """This interpreter's pip acting on ``venv`` (made without a pip of its own: its ensurepip
+    was most of the fixture's CPU)."""
+    return _run(sys.executable, "-m", "pip", "--python", venv / "bin" / "python", "--disable-pip-version-check",
+                "-q", *args)
 
 
 def _standin_planner(where: Path) -> Path:
@@ -64,7 +67,7 @@ def venv(wheel, tmp_path_factory) -> tuple[Path, Path]:
     _run(sys.executable, "-m", "pip", "--disable-pip-version-check", "-q", "wheel", "--no-deps",
          "-w", wheels, _standin_planner(tmp / "planner-src"))
     env = tmp / "venv"
-    _run(sys.executable, "-m", "venv", env)
+    _run(sys.executable, "-m", "venv", "--without-pip", env)
     site = Path(_run(env / "bin" / "python", "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])")
                 .stdout.strip())
     (site / "zz_outer_dependencies.pth").write_text(f"{_dependencies(tmp / 'deps')}\n")
