@@ -153,7 +153,7 @@ def evaluate_cell(task: EvalTask) -> dict:
     (folder / "raw.csv").write_text(csv_text(p.raw.trajectory), encoding="utf-8")
     row["verdict"] = "go" if p.go else "no-go"
     if not p.go:
-        row["message"] = p.reasons[0] if p.reasons else ""
+        row["message"] = report["reasons"][0] if report["reasons"] else ""
     else:
         (folder / "program.csv").write_text(csv_text(p.program), encoding="utf-8")
     row = measure(task, folder, row)
@@ -222,12 +222,13 @@ def _online(cell, offline_s: float) -> dict:
     give_up = min(cell.max_duration, ONLINE_GIVE_UP * offline_s)
     steps, done = int(math.ceil(give_up / cell.sample_time)), False
     t0 = time.perf_counter()
+    t = 0.0
     for _ in range(steps):
         c = stepper.cycle()
+        t = c.t  # the output's time: the governed generator runs ahead of it (a braking horizon)
         if c.done:
             done = True
             break
-    t = stepper.gen.t
     return {"online_s": t, "online_done": done, "online_ratio": t / offline_s if offline_s > 0 else None,
             "online_ok": not stepper.violations(), "online_cpu_s": round(time.perf_counter() - t0, 3)}
 
