@@ -62,7 +62,13 @@ def _placement(pa: np.ndarray, pb: np.ndarray, l0: float) -> np.ndarray:
 
 def path_caps(cell: dict, raw: np.ndarray, program: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Each robot's pace cap (mm/s) at every program row (N, 2), and whether the row lies on the
-    raw path (N,) bool. ``raw`` and ``program`` are CSV rows (t, 8 joints, ...)."""
+    raw path (N,) bool. ``raw`` and ``program`` are CSV rows (t, 8 joints, ...).
+
+    A row's cap is the largest max(programmed, raw chord speed) over the raw intervals from the
+    previous row's place on the raw path to its own, one interval wider on the early side (a row
+    between two raw samples is placed on either): a row's speed is its mean over the period,
+    which no program that keeps the cap at every instant exceeds (docs/cell-format.md 1.1.2). A
+    row off the raw path (a re-planned stretch) is held to the programmed speed."""
     # the raw speed "there" is the raw run's after the rigid-length repair (docs/cell-format.md 1.1.2)
     ra, rb = rigid_raw_path(*tcp_in_za(cell, raw[:, 1:9]), cell.get("distance_tolerance", 2.0))
     pa, pb = tcp_in_za(cell, program[:, 1:9])
@@ -70,18 +76,26 @@ def path_caps(cell: dict, raw: np.ndarray, program: np.ndarray) -> tuple[np.ndar
     tree = cKDTree(_placement(ra, rb, l0))
     dist, idx = tree.query(_placement(pa, pb, l0))
     on_raw = dist <= ON_RAW_PATH_MM + float(np.abs(np.linalg.norm(rb - ra, axis=1) - l0).max())
+    last = max(raw.shape[0] - 2, 0)
+    before = np.r_[idx[:1], idx[:-1]]
+    lo = np.clip(np.minimum(before, idx) - 1, 0, last)
+    hi = np.clip(np.maximum(before, idx), 0, last)
     caps = []
     for name, p in (("A", ra), ("B", rb)):
         programmed = float(cell["robots"][name]["speed"])
-        raw_speed = _sample_speeds(raw[:, 0], p)[idx]
-        caps.append(np.where(on_raw, np.maximum(programmed, raw_speed), programmed))
+        if raw.shape[0] < 2:
+            caps.append(np.full(len(idx), programmed))
+            continue
+        chord = np.maximum(programmed, np.linalg.norm(np.diff(p, axis=0), axis=1) / np.diff(raw[:, 0]))
+        span = np.maximum.reduceat(np.r_[chord, chord[-1]], np.column_stack([lo, hi + 1]).ravel())[::2]
+        caps.append(np.where(on_raw, span, programmed))
     return np.column_stack(caps), on_raw
 
 
 def pace_use(cell: dict, program: np.ndarray, caps: np.ndarray) -> tuple[float, float]:
     """Largest TCP speed / cap over the program's rows and both robots, and the time (s) of that
-    row. A row's speed is the chord from the row before at the sample time; its cap the larger of
-    both rows' caps (the chord spans both)."""
+    row. A row's speed is the chord from the row before at the sample time; its cap the one
+    :func:`path_caps` gives the row (the stretch from the row before)."""
     pa, pb = tcp_in_za(cell, program[:, 1:9])
     t = program[:, 0]
     worst, at = 0.0, 0.0
@@ -89,8 +103,7 @@ def pace_use(cell: dict, program: np.ndarray, caps: np.ndarray) -> tuple[float, 
         if len(t) < 2:
             break
         speed = np.linalg.norm(np.diff(p, axis=0), axis=1) / np.diff(t)
-        cap = np.maximum(caps[1:, k], caps[:-1, k])
-        use = speed / cap
+        use = speed / caps[1:, k]
         i = int(np.argmax(use))
         if use[i] > worst:
             worst, at = float(use[i]), float(t[i + 1])
