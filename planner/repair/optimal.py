@@ -40,6 +40,8 @@ from coordmotion.planner.repair.arguments import check_limit, check_pace, check_
 from coordmotion.planner.repair.path import blocks, sample_derivatives
 from coordmotion.planner.repair.recursion import anchored_recursion
 
+#: Most samples of a program's own path in its reference (the evaluation's bound, benchmarks/optimum.py).
+OWN_PATH_MAX_SAMPLES = 40_000
 #: |P'| (deg per raw s) below which a joint counts as not moving at a sample: its acceleration
 #: limit then bounds x directly (|P'' x| <= a) instead of a line in sddot.
 _STILL_SLOPE = 1e-12
@@ -83,14 +85,22 @@ def own_path_duration(rows_deg: np.ndarray, tcp_paths_mm, caps_mm_s: np.ndarray,
     keep = moving_rows(rows_deg)
     if keep.size < 3:
         return 0.0
-    q = rows_deg[keep]
-    s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(q, axis=0), axis=1))]
+    q_rows = rows_deg[keep]
+    s_rows = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(q_rows, axis=0), axis=1))]
+    # resampled (linearly) at one spacing, the median row spacing, as the evaluation does: the
+    # second differences of rows a hair apart (a program creeping from rest) are noise, not
+    # curvature, and made the phase plane's speed cap 0 there (an infinite "optimum")
+    step = max(float(np.median(np.diff(s_rows))), s_rows[-1] / OWN_PATH_MAX_SAMPLES)
+    s = np.linspace(0.0, s_rows[-1], max(3, int(math.ceil(s_rows[-1] / step)) + 1))
+    q = np.column_stack([np.interp(s, s_rows, q_rows[:, j]) for j in range(q_rows.shape[1])])
     pace_x = np.full(s.shape[0], np.inf)
     for k, p in enumerate(tcp_paths_mm):
-        chord = np.linalg.norm(np.diff(p[keep], axis=0), axis=1) / np.diff(s)
+        tcp = np.column_stack([np.interp(s, s_rows, p[keep, j]) for j in range(p.shape[1])])
+        cap = np.interp(s, s_rows, caps_mm_s[keep, k])
+        chord = np.linalg.norm(np.diff(tcp, axis=0), axis=1) / np.diff(s)
         per_s = np.maximum(np.r_[chord[:1], chord], np.r_[chord, chord[-1:]])
         with np.errstate(divide="ignore"):
-            pace_x = np.minimum(pace_x, np.where(per_s > 0, caps_mm_s[keep, k] / per_s, np.inf) ** 2)
+            pace_x = np.minimum(pace_x, np.where(per_s > 0, cap / per_s, np.inf) ** 2)
     return reference_duration(q, s, acceleration, velocity, pace_x=np.minimum(pace_x, X_CAP_MAX))
 
 

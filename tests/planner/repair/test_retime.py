@@ -220,8 +220,9 @@ def test_the_reference_is_the_textbook_optimum_of_the_samples(seed):
 
 def test_the_report_optimum_of_a_programs_own_path_is_the_textbook_one_on_its_rows():
     """own_path_duration (the report's reference) against the textbook phase-plane written out
-    here on the same rows: moving rows by the plain loop, joint arc length, the pace cap at each
-    row cap / |dp/ds| (the larger of the chords beside it); the same number to round-off."""
+    here on the same samples: moving rows by the plain loop, joint arc length, resampled at the
+    median row spacing, the pace cap at each sample cap / |dp/ds| (the larger of the chords beside
+    it); the same number to round-off."""
     from coordmotion.planner.repair.optimal import moving_rows, own_path_duration
     from tests.first_principles import phase_plane_optimum
 
@@ -235,14 +236,41 @@ def test_the_report_optimum_of_a_programs_own_path_is_the_textbook_one_on_its_ro
     assert np.array_equal(moving_rows(rows), keep)
     tcps = [rows[:, 0:3] * 10.0, rows[:, 4:7] * 7.0]           # any two point paths along the rows
     caps = np.column_stack([np.full(rows.shape[0], 50.0), np.linspace(30.0, 90.0, rows.shape[0])])
-    q = rows[keep]
-    s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(q, axis=0), axis=1))]
+    q_rows = rows[keep]
+    s_rows = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(q_rows, axis=0), axis=1))]
+    # resampled linearly at the median row spacing (as the evaluation does)
+    n = max(3, int(math.ceil(s_rows[-1] / float(np.median(np.diff(s_rows))))) + 1)
+    s = np.linspace(0.0, s_rows[-1], n)
+    q = np.column_stack([np.interp(s, s_rows, q_rows[:, j]) for j in range(8)])
     pace = np.full(s.size, np.inf)
     for k, p in enumerate(tcps):
-        chord = np.linalg.norm(np.diff(p[keep], axis=0), axis=1) / np.diff(s)
+        at = np.column_stack([np.interp(s, s_rows, p[keep, j]) for j in range(3)])
+        chord = np.linalg.norm(np.diff(at, axis=0), axis=1) / np.diff(s)
         per_s = np.maximum(np.r_[chord[:1], chord], np.r_[chord, chord[-1:]])
         with np.errstate(divide="ignore"):
-            pace = np.minimum(pace, np.where(per_s > 0, caps[keep, k] / per_s, np.inf))
+            pace = np.minimum(pace, np.where(per_s > 0, np.interp(s, s_rows, caps[keep, k]) / per_s, np.inf))
     textbook = phase_plane_optimum(q, s, VEL * 0.2, ACC * 0.2, pace)
     assert math.isfinite(textbook)
     assert own_path_duration(rows, tcps, caps, VEL * 0.2, ACC * 0.2) == pytest.approx(textbook, rel=1e-9)
+
+
+@pytest.mark.slow
+def test_the_report_optimum_of_a_program_creeping_from_rest_is_finite(tmp_path):
+    """A corpus cell (benchmarks/corpus.py, seed 11, plain-1ms #2) whose program's rows near rest
+    lie a hair apart: their second differences made the reference's speed cap 0 there (the
+    report's optimum was null); resampled at the median spacing it is finite, at most the
+    program's duration and close to it (this cell's timing is within 0.2 % of the evaluation's)."""
+    import json
+
+    from benchmarks.corpus import draw_cell
+    from coordmotion import cli
+    from tests.helpers import without_extra_files
+
+    path = tmp_path / "creep.toml"
+    path.write_text(draw_cell(11, "plain-1ms", 2).text, encoding="utf-8")
+    with without_extra_files():
+        assert cli.main(["plan", str(path), "--out", str(tmp_path / "out"), "--quiet"]) == 0
+    report = json.loads((tmp_path / "out" / "report.json").read_text(encoding="utf-8"))
+    (timing,) = [r for r in report["repairs"] if r["kind"] == "retime"]
+    assert timing["optimal_duration_s"] is not None and timing["ratio_to_optimal"] is not None
+    assert 1.0 <= timing["ratio_to_optimal"] <= 1.05
