@@ -252,15 +252,13 @@ def _timed_on_samples(pp, path, ss, bounds, vel, acc, dt) -> Retimed:
     factor = np.ones(n_int)
     over = ""
     for attempt in range(_LOCAL_ROUNDS):
-        status, x, msg = topp(ss, bounds, acc * _LIMIT_MARGIN,
-                              velocity_xcap(bounds, np.sqrt(factor)[:, None] * (vel * _LIMIT_MARGIN)),
-                              scale=factor)
-        if status != "ok":
-            return failed(status, msg)
-        try:
-            rows, s, duration = program_from_profile(pp, path, ss, x, dt)
-        except _TooLong as exc:
-            return failed(Status.FAILED, str(exc))
+        profile = topp(ss, bounds, acc * _LIMIT_MARGIN,
+                       velocity_xcap(bounds, np.sqrt(factor)[:, None] * (vel * _LIMIT_MARGIN)), scale=factor)
+        none, sampled = _sampled(pp, path, ss, profile, dt)
+        if none is not None:
+            return none
+        (rows, s, duration), msg = sampled, profile[2]
+        del sampled, profile             # the rows and the profile held by their names only
         times, uses = over_limit_times(rows, dt, vel, acc)
         if not times.size:
             note = "" if attempt == 0 else f" after {attempt} local tightening(s)"
@@ -270,6 +268,18 @@ def _timed_on_samples(pp, path, ss, bounds, vel, acc, dt) -> Retimed:
         factor = factor * _local_factors(ss, s, times, uses)
         del rows, s                      # one program's rows held at a time
     return failed(Status.FAILED, f"sampled program still breaks a limit ({over})")
+
+
+def _sampled(pp, path, ss, profile, dt):
+    """A TOPP-RA profile (status, x, message) on grid ss sampled at dt: (None, (rows, s,
+    duration)), or (the failed Retimed that says why there are no rows, None)."""
+    status, x, msg = profile
+    if status != "ok":
+        return failed(status, msg), None
+    try:
+        return None, program_from_profile(pp, path, ss, x, dt)
+    except _TooLong as exc:
+        return failed(Status.FAILED, str(exc)), None
 
 
 def _local_factors(ss, s, times, uses) -> np.ndarray:
@@ -313,13 +323,12 @@ def _timed_on_grid(pp, path, ss, bounds, vel, acc, dt) -> Retimed:
     margin = _LIMIT_MARGIN
     problem = ""
     for attempt in range(_RETRIES + 1):
-        status, x, msg = topp(ss, bounds, acc * margin, velocity_xcap(bounds, vel * margin))
-        if status != "ok":
-            return failed(status, msg)
-        try:
-            rows, s, duration = program_from_profile(pp, path, ss, x, dt)
-        except _TooLong as exc:
-            return failed(Status.FAILED, str(exc))
+        profile = topp(ss, bounds, acc * margin, velocity_xcap(bounds, vel * margin))
+        none, sampled = _sampled(pp, path, ss, profile, dt)
+        if none is not None:
+            return none
+        (rows, s, duration), msg = sampled, profile[2]
+        del sampled, profile             # the rows and the profile held by their names only
         problem = first_violation(rows, dt, vel, acc)
         if not problem:
             note = "" if attempt == 0 else f" after {attempt} tightening(s) to {margin:.4f}"
