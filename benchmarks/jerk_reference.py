@@ -35,7 +35,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import CubicSpline, make_interp_spline
 
-from benchmarks.optimum import joint_arc_length, moving_rows, tcp_in_za
+from benchmarks.optimum import joint_arc_length, moving_rows
+from tests.first_principles import tcp_in_za
 
 PATH_KNOTS = 1000
 #: Most time nodes of the NLP; a program shorter than this many periods gets one node a period.

@@ -26,7 +26,7 @@ import math
 import numpy as np
 from scipy.spatial import cKDTree
 
-from tests.first_principles import base_to_task, fk_spec, phase_plane_optimum, rigid_raw_path
+from tests.first_principles import phase_plane_optimum, rigid_raw_path, tcp_in_za
 
 #: A program row farther than this from every raw sample (both TCPs, 6-D, mm) is off the raw
 #: path; the raw run's largest change of the TCP-TCP distance is added (the rigid-length repair
@@ -34,14 +34,6 @@ from tests.first_principles import base_to_task, fk_spec, phase_plane_optimum, r
 ON_RAW_PATH_MM = 1.0
 #: Most samples of a program's path in :func:`own_path_optimum`.
 MAX_PATH_SAMPLES = 40000
-
-
-def tcp_in_za(cell: dict, joints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """TCP A and TCP B (N, 3) in ZA from joint rows (N, 8), by the spec's FK."""
-    b_in_a = np.asarray(cell["frames"]["b_in_a"], dtype=float)
-    pa = base_to_task(cell["robots"]["A"]["task_frame"], fk_spec(joints[:, :4])[:, :3])
-    pb = base_to_task(cell["robots"]["B"]["task_frame"], fk_spec(joints[:, 4:8])[:, :3]) + b_in_a
-    return pa, pb
 
 
 def _sample_speeds(t: np.ndarray, p: np.ndarray) -> np.ndarray:

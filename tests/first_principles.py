@@ -213,6 +213,15 @@ def pace_use_of_program(cell_path, raw_csv, program_csv) -> float:
     return worst
 
 
+def tcp_in_za(cell: dict, joints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """TCP A and TCP B (N, 3) in task frame ZA from joint rows (N, 8) deg (A.jt1..B.jt4), by the
+    spec's FK and frames."""
+    b_in_a = np.asarray(cell["frames"]["b_in_a"], dtype=float)
+    pa = base_to_task(cell["robots"]["A"]["task_frame"], fk_spec(joints[:, :4])[:, :3])
+    pb = base_to_task(cell["robots"]["B"]["task_frame"], fk_spec(joints[:, 4:8])[:, :3]) + b_in_a
+    return pa, pb
+
+
 def rigid_raw_path(a: np.ndarray, b: np.ndarray, tolerance_mm: float) -> tuple[np.ndarray, np.ndarray]:
     """The raw TCP paths (N, 3) as the contract's pace cap reads them: with the rigid-length
     repair where the raw TCP-TCP distance drifts beyond ``tolerance_mm`` (both TCPs moved half the

@@ -27,7 +27,7 @@ import numpy as np
 import pytest
 
 from coordmotion import cli
-from tests.first_principles import base_to_task, fk_spec, read_csv, recheck, rigid_raw_path
+from tests.first_principles import read_csv, recheck, rigid_raw_path, tcp_in_za
 from tests.helpers import BUNDLED_CELLS, random_cell_text, tiny_cell_text, without_extra_files
 
 #: The slack of the cap on every row (1): the planner's own timing meets the cap; 0.2 % is for
@@ -72,15 +72,6 @@ def _plan(root, name: str, text: str):
 @pytest.fixture(scope="module")
 def beam(tmp_path_factory):
     return _plan(tmp_path_factory.mktemp("beam"), "beam", BEAM_OVER_POST)
-
-
-def tcp_in_za(cell: dict, joints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Both TCPs (N, 3) in ZA from the joint columns (N, 8) of a CSV, by the spec's FK."""
-    out = []
-    for i, name in enumerate("AB"):
-        p = base_to_task(cell["robots"][name]["task_frame"], fk_spec(joints[:, 4 * i:4 * i + 4])[:, :3])
-        out.append(p + (np.asarray(cell["frames"]["b_in_a"]) if name == "B" else 0.0))
-    return out[0], out[1]
 
 
 def row_speeds(p: np.ndarray, dt: float) -> np.ndarray:
