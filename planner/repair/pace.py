@@ -136,15 +136,18 @@ def pace_lowered(pace: np.ndarray, use: np.ndarray, path_s: np.ndarray, grid_s: 
 
 
 def binding_of(cell: Cell, program: Trajectory, path_s: np.ndarray, grid_s: np.ndarray,
-               raw_speed_mm_s: np.ndarray) -> tuple[BindingEntry, ...]:
+               raw_speed_mm_s: np.ndarray, use: np.ndarray | None = None) -> tuple[BindingEntry, ...]:
     """What sets the cycle time of a written program (report final.binding), from its rows:
     joint velocity, acceleration, jerk by the checker's differences, the pace cap from FK of the
-    rows, their path parameter path_s (M,) s and the path's raw speeds (N-1, 2) on grid_s (N,)."""
+    rows, their path parameter path_s (M,) s and the path's raw speeds (N-1, 2) on grid_s (N,);
+    ``use``: the rows' :func:`pace_use` where the caller has it already (the timing's check)."""
     limits = PairLimits.of(cell.robots["A"].limits, cell.robots["B"].limits)
     extra = {}
     if program.joints.shape[0] > 1:
-        tcp = [program.tcp[:, 0:3], program.tcp[:, 4:7]]
-        extra[(None, None, "pace")] = pace_use(tcp, cell.sample_time, path_s, grid_s, raw_speed_mm_s,
-                                               [cell.robots[n].speed for n in "AB"])
+        if use is None:
+            tcp = [program.tcp[:, 0:3], program.tcp[:, 4:7]]
+            use = pace_use(tcp, cell.sample_time, path_s, grid_s, raw_speed_mm_s,
+                           [cell.robots[n].speed for n in "AB"])
+        extra[(None, None, "pace")] = use
     # in blocks of rows: the whole program's uses at once were ~400 B a row, the plan's peak
     return tuple(BindingEntry(**e) for e in program_binding(program.joints, limits, cell.sample_time, extra))

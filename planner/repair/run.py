@@ -255,7 +255,7 @@ def _timed(cell: Cell, raw: RawRun, repairs: list[Repair], joints: np.ndarray, g
             method = RepairMethod.TOPP_RA_JERK if has_jerk else RepairMethod.TOPP_RA
             repairs.append(Repair(kind, _timing_breaks(raw.violations), method=method, cost=cost))
             return Plan(cell, raw, program, [], repairs,
-                        binding=binding_of(cell, program, timed.path_s, grid, speeds))
+                        binding=binding_of(cell, program, timed.path_s, grid, speeds, use))
     failure = TimingFailure(kind, dt, solver_message, tuple(untimeable), len(last), LIMIT_SCALES[-1], pace_overrun,
                             too_long_s=too_long_s)
     repairs.append(Repair(kind, failure, status=Status.FAILED))
